@@ -191,10 +191,11 @@ impl Tracker {
         let fs = CHIP_RATE_HZ * self.cfg.samples_per_chip as f64;
         let t_sub = n as f64 / fs;
         let w = 2.0 * std::f64::consts::PI * self.doppler_hz / fs;
-        let wiped = crate::mix::mix(samples, -self.theta_rad, -w);
         let half = self.cfg.early_late_spacing_chips / 2.0;
-        let [zp, ze, zl] = self.correlator.correlate_many(
-            &wiped,
+        let ([zp, ze, zl], power) = self.correlator.correlate_mixed(
+            samples,
+            -self.theta_rad,
+            -w,
             [self.tau_chips, self.tau_chips - half, self.tau_chips + half],
             self.doppler_hz / self.cfg.carrier_frequency_hz,
         );
@@ -205,7 +206,6 @@ impl Tracker {
         };
         self.amplitude = Some(amp);
         // Lock indicators. Noise variance of the normalised Z: N0 fs / E_q ~ sample power / N.
-        let power: f64 = samples.iter().map(|s| f64::from(s.norm_sqr())).sum::<f64>() / n as f64;
         let sigma2 = power / n as f64;
         let cn0_now = ((zp.norm_sqr() - sigma2).max(0.0) / sigma2) / t_sub;
         let cn0 = match self.cn0_lin {

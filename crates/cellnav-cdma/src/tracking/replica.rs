@@ -9,6 +9,16 @@
 //! period's midpoint, `u_m = m / spc - tau_eff` with `tau_eff = tau - N nu / (2 spc)`, so that
 //! for sample `m = spc k + r` the pulse weights depend only on the phase `r` and the fractional
 //! part of `tau_eff`: `spc` weight sets of about 12 taps, computed once per call.
+//!
+//! Polyphase evaluation: with `x_r[k] = x[spc k + r]` and weights `w_r[j]` on chip
+//! `k + g_r + j` (`g_r` an integer lag),
+//! `Z = sum_m x[m] conj(q[m]) = sum_r sum_j w_r[j] A_r(g_r + j)`, where
+//! `A_r(g) = sum_k x_r[k] conj(c[k + g])` is the correlation of one sample phase with the bare
+//! chips at an integer lag. Prompt, early and late need the same few lags (about 15), so a
+//! period costs `spc x 15` sign-weighted dot products over the 32 768 chips: no multiplication
+//! by pulse weights per sample, and straight-line loops the compiler vectorises. The replica
+//! energy `sum |q|^2 = sum_r sum_{j, j'} w_r[j] w_r[j'] R(j' - j)` comes from the code's
+//! periodic autocorrelation `R`, computed once.
 
 use num_complex::Complex;
 
@@ -16,7 +26,18 @@ use crate::short_code::{SHORT_CODE_LENGTH, ShortCode};
 use crate::transmit::Pulse;
 
 /// Chips of padding on either side of the code table (more than the pulse half width).
+#[cfg(test)]
 const PAD: usize = 16;
+
+/// Chips under the pulse for one sample: the Table 3 FIR spans 2 x 5.875 chips, so at most 12
+/// chips carry a non-zero weight.
+const WINDOW: usize = 12;
+/// Most lags one shared pass evaluates (delays spread wider are evaluated separately).
+const MAX_LAGS: usize = 40;
+/// Chips per cache block of the lag sums.
+const BLOCK: usize = 512;
+/// Chips between exact evaluations of the wipe-off phasors.
+const ANCHOR: usize = 1024;
 
 /// Correlates one code period with shaped pilot replicas at any delay.
 #[derive(Debug, Clone)]
@@ -25,140 +46,239 @@ pub(crate) struct Correlator {
     /// power 1), with `PAD` chips of wrap-around on either side (the direct reference path).
     #[cfg(test)]
     chips: Vec<Complex<f32>>,
-    /// The I and Q chip bits (0/1) of the same padded period, for the table-driven path.
-    bits_i: Vec<u8>,
-    bits_q: Vec<u8>,
+    /// `(1 - 2 b_I[n mod L]) / sqrt(2)` and the same for Q, `n` in `0..2 L + MAX_LAGS`: any
+    /// window of `L + MAX_LAGS` chips from any start is contiguous.
+    sign_i: Vec<f32>,
+    sign_q: Vec<f32>,
+    /// `R(d) = sum_n c[n] conj(c[n + d])` (circular) for `d` in `-(WINDOW - 1)..WINDOW`, at
+    /// index `d + WINDOW - 1`.
+    autocorr: Vec<Complex<f64>>,
     pulse: Pulse,
     samples_per_chip: usize,
+    /// The wiped samples as planes: `re` of phase `r` at `[2 r L..]`, `im` at `[(2 r + 1) L..]`.
+    planes: Vec<f32>,
+    /// The CPU's vector extensions, detected once: the inner loops are compiled for them.
+    arch: pulp::Arch,
 }
 
-/// Chips under the pulse for one sample: the Table 3 FIR spans 2 x 5.875 chips, so at most 12
-/// chips carry a non-zero weight.
-const WINDOW: usize = 12;
-/// Chips per half window, and entries of a half-window table.
-const HALF_WINDOW: usize = WINDOW / 2;
-const HALF_TABLE: usize = 1 << HALF_WINDOW;
+/// One delay's weights: per sample phase, the first chip lag and `WINDOW` pulse weights.
+struct DelayWeights {
+    lags: [i64; 8],
+    weights: [[f64; WINDOW]; 8],
+}
 
 impl Correlator {
     pub(crate) fn new(code: &ShortCode, samples_per_chip: usize) -> Self {
         let l = SHORT_CODE_LENGTH;
+        let inv_sqrt2 = std::f32::consts::FRAC_1_SQRT_2;
+        let bip = |b: u8| (1.0 - 2.0 * f32::from(b)) * inv_sqrt2;
+        let period: Vec<(u8, u8)> = (0..l).map(|n| code.chip(n as u64)).collect();
         #[cfg(test)]
         let chips = (0..l + 2 * PAD)
             .map(|i| {
-                let n = (i + l - PAD) % l;
-                let (ci, cq) = code.chip(n as u64);
-                let bip = |b: u8| (1.0 - 2.0 * f32::from(b)) * std::f32::consts::FRAC_1_SQRT_2;
+                let (ci, cq) = period[(i + l - PAD) % l];
                 Complex::new(bip(ci), -bip(cq))
             })
             .collect();
-        let bits = |q: bool| -> Vec<u8> {
-            (0..l + 2 * PAD)
-                .map(|i| {
-                    let (ci, cq) = code.chip(((i + l - PAD) % l) as u64);
-                    if q { cq } else { ci }
-                })
-                .collect()
-        };
+        let sign_i: Vec<f32> = (0..2 * l + MAX_LAGS)
+            .map(|n| bip(period[n % l].0))
+            .collect();
+        let sign_q: Vec<f32> = (0..2 * l + MAX_LAGS)
+            .map(|n| bip(period[n % l].1))
+            .collect();
+        let c = |n: usize| Complex::new(f64::from(sign_i[n]), -f64::from(sign_q[n]));
+        let autocorr = (-(WINDOW as i64 - 1)..WINDOW as i64)
+            .map(|d| {
+                (0..l)
+                    .map(|n| c(n) * c((n as i64 + d).rem_euclid(l as i64) as usize).conj())
+                    .sum()
+            })
+            .collect();
         Self {
             #[cfg(test)]
             chips,
-            bits_i: bits(false),
-            bits_q: bits(true),
+            sign_i,
+            sign_q,
+            autocorr,
             pulse: Pulse::new(),
             samples_per_chip,
+            planes: vec![0.0; 2 * samples_per_chip * l],
+            arch: pulp::Arch::new(),
         }
     }
 
     /// The same normalised correlation as [`Self::correlate`] for several delays at once
-    /// (prompt, early, late), table driven.
-    ///
-    /// Math note: with chips `c = (s_I - j s_Q) / sqrt(2)`, `s = 1 - 2 b` for the bits `b`, the
-    /// replica of sample phase `r` is `q = T_r[p_I] - j T_r[p_Q]`, where `p` is the 12-bit
-    /// window of I (or Q) bits under the pulse and `T_r[p] = sum_j w_r[j] (1 - 2 p_j) /
-    /// sqrt(2)` is tabulated for all 4096 windows once per call (per delay and phase). The
-    /// windows slide by one bit per chip, so each sample costs two table look-ups per delay
-    /// instead of a 12-tap sum.
+    /// (prompt, early, late), on samples already wiped off.
+    #[cfg(test)]
     pub(crate) fn correlate_many<const K: usize>(
-        &self,
+        &mut self,
         x: &[Complex<f32>],
         delays_chips: [f64; K],
         code_doppler_ratio: f64,
     ) -> [Complex<f64>; K] {
+        self.correlate_mixed(x, 0.0, 0.0, delays_chips, code_doppler_ratio)
+            .0
+    }
+
+    /// Wipes the carrier off one code period, `x[m] e^{j (theta0_rad + w_rad m)}`, and
+    /// returns `sum x conj(q) / sum |q|^2` for each delay in `delays_chips` (code delay at
+    /// the first sample, chips; the code runs at `1 + code_doppler_ratio` times the chip rate),
+    /// with the mean sample power `|x|^2` of the period.
+    pub(crate) fn correlate_mixed<const K: usize>(
+        &mut self,
+        samples: &[Complex<f32>],
+        theta0_rad: f64,
+        w_rad: f64,
+        delays_chips: [f64; K],
+        code_doppler_ratio: f64,
+    ) -> ([Complex<f64>; K], f64) {
         let spc = self.samples_per_chip;
-        let l = SHORT_CODE_LENGTH as i64;
-        let hw = self.pulse.half_width_chips;
-        let inv_sqrt2 = std::f64::consts::FRAC_1_SQRT_2;
-        // Per delay: the chip shift, and per phase r the window start offset and its table.
-        let mut shifts = [0i64; K];
-        debug_assert!(spc <= 8, "the tracker allows 2..=8 samples per chip");
-        let mut los: Vec<[i64; 8]> = Vec::with_capacity(K);
-        let mut tables: Vec<[f32; 2 * HALF_TABLE]> = Vec::with_capacity(K * spc);
-        for (k, &delay) in delays_chips.iter().enumerate() {
-            let tau_eff = delay - x.len() as f64 * code_doppler_ratio / (2.0 * spc as f64);
-            let t = tau_eff.floor();
-            let f = tau_eff - t;
-            shifts[k] = (-(t as i64)).rem_euclid(l);
-            let mut lo_r = [0i64; 8];
-            for (r, lo_slot) in lo_r.iter_mut().enumerate().take(spc) {
-                let o = r as f64 / spc as f64 - f;
-                let lo = (o - hw).ceil() as i64;
-                *lo_slot = lo;
-                let w: Vec<f64> = (0..WINDOW)
-                    .map(|j| self.pulse.at(o - (lo + j as i64) as f64))
-                    .collect();
-                // T[p] = (sum w - 2 sum_{j in p} w_j) / sqrt(2) = T_lo[p & 63] + T_hi[p >> 6]:
-                // two 64-entry halves, which stay in L1 (a 4096-entry table does not).
-                let mut t = [0.0f32; 2 * HALF_TABLE];
-                for (h, half) in t.chunks_exact_mut(HALF_TABLE).enumerate() {
-                    let wh = &w[h * HALF_WINDOW..(h + 1) * HALF_WINDOW];
-                    let total: f64 = wh.iter().sum();
-                    for (p, slot) in half.iter_mut().enumerate() {
-                        let set: f64 = (0..HALF_WINDOW)
-                            .filter(|j| p >> j & 1 == 1)
-                            .map(|j| wh[j])
-                            .sum();
-                        *slot = ((total - 2.0 * set) * inv_sqrt2) as f32;
+        let l = SHORT_CODE_LENGTH;
+        debug_assert_eq!(samples.len(), spc * l);
+        let power = self.wipe_into_planes(samples, theta0_rad, w_rad);
+        let weights: Vec<DelayWeights> = delays_chips
+            .iter()
+            .map(|&d| {
+                self.weights(d - samples.len() as f64 * code_doppler_ratio / (2.0 * spc as f64))
+            })
+            .collect();
+        let lag_range = |w: &DelayWeights| {
+            let lo = w.lags[..spc].iter().copied().min().unwrap_or(0);
+            let hi = w.lags[..spc].iter().copied().max().unwrap_or(0) + WINDOW as i64;
+            (lo, hi)
+        };
+        let (lo, hi) = weights
+            .iter()
+            .map(lag_range)
+            .fold((i64::MAX, i64::MIN), |a, b| (a.0.min(b.0), a.1.max(b.1)));
+        let mut out = [Complex::new(0.0f64, 0.0); K];
+        if hi - lo <= MAX_LAGS as i64 {
+            let sums = self.lag_sums(lo, (hi - lo) as usize);
+            for (k, w) in weights.iter().enumerate() {
+                out[k] = self.combine(w, lo, &sums);
+            }
+        } else {
+            for (k, w) in weights.iter().enumerate() {
+                let (lo, hi) = lag_range(w);
+                let sums = self.lag_sums(lo, (hi - lo) as usize);
+                out[k] = self.combine(w, lo, &sums);
+            }
+        }
+        (out, power)
+    }
+
+    /// The carrier wipe-off straight into the sample-phase planes: phase `r` of chip `k`
+    /// (sample `m = spc k + r`) is rotated by `e^{j (theta0 + w m)}`, by f64 rotation
+    /// recurrences over eight interleaved chips (independent, so they vectorise) re-anchored
+    /// exactly every `ANCHOR` chips. Returns the mean sample power `|x|^2`.
+    fn wipe_into_planes(&mut self, samples: &[Complex<f32>], theta0_rad: f64, w_rad: f64) -> f64 {
+        let arch = self.arch;
+        arch.dispatch(|| self.wipe_body(samples, theta0_rad, w_rad))
+    }
+
+    #[inline(always)]
+    fn wipe_body(&mut self, samples: &[Complex<f32>], theta0_rad: f64, w_rad: f64) -> f64 {
+        const LANES: usize = 8;
+        let spc = self.samples_per_chip;
+        let l = SHORT_CODE_LENGTH;
+        let step = Complex::from_polar(1.0, w_rad * (spc * LANES) as f64);
+        let mut power = 0.0f64;
+        let rest = &mut self.planes;
+        for r in 0..spc {
+            let (re, im) = rest[2 * r * l..(2 * r + 2) * l].split_at_mut(l);
+            for c0 in (0..l).step_by(ANCHOR) {
+                let mut p: [Complex<f64>; LANES] = std::array::from_fn(|t| {
+                    Complex::from_polar(1.0, theta0_rad + w_rad * (spc * (c0 + t) + r) as f64)
+                });
+                let mut acc = [0.0f32; LANES];
+                for k in (c0..c0 + ANCHOR).step_by(LANES) {
+                    for t in 0..LANES {
+                        let x = samples[spc * (k + t) + r];
+                        let y = x * Complex::new(p[t].re as f32, p[t].im as f32);
+                        re[k + t] = y.re;
+                        im[k + t] = y.im;
+                        acc[t] += x.re * x.re + x.im * x.im;
+                        p[t] *= step;
                     }
                 }
-                tables.push(t);
+                power += acc.iter().map(|&a| f64::from(a)).sum::<f64>();
             }
-            los.push(lo_r);
         }
-        let mut out = [Complex::new(0.0f64, 0.0); K];
-        let mut energy = [0.0f64; K];
-        for k in 0..K {
-            let lo0 = los[k][..spc].iter().copied().min().unwrap_or(0);
-            let mut offs = [0usize; 8];
-            for r in 0..spc {
-                offs[r] = (los[k][r] - lo0) as usize;
+        power / samples.len() as f64
+    }
+
+    /// The weights of the replica with effective delay `tau_eff` (chips): sample `spc k + r`
+    /// carries `w_r[j]` on chip `k + lags[r] + j` (mod L).
+    fn weights(&self, tau_eff: f64) -> DelayWeights {
+        let spc = self.samples_per_chip;
+        let hw = self.pulse.half_width_chips;
+        let t = tau_eff.floor();
+        let f = tau_eff - t;
+        let mut out = DelayWeights {
+            lags: [0; 8],
+            weights: [[0.0; WINDOW]; 8],
+        };
+        for r in 0..spc {
+            let o = r as f64 / spc as f64 - f;
+            let lo = (o - hw).ceil() as i64;
+            out.lags[r] = lo - t as i64;
+            for (j, w) in out.weights[r].iter_mut().enumerate() {
+                *w = self.pulse.at(o - (lo + j as i64) as f64);
             }
-            let tabs = &tables[k * spc..(k + 1) * spc];
-            let pass = Pass {
-                x,
-                tabs,
-                offs,
-                bits_i: &self.bits_i,
-                bits_q: &self.bits_q,
-                base: shifts[k] as usize + PAD,
-                lo0,
-            };
-            // One monomorphised loop per rate, so the phase loop unrolls.
-            let (z, e) = match spc {
-                2 => pass.run::<2>(),
-                3 => pass.run::<3>(),
-                4 => pass.run::<4>(),
-                5 => pass.run::<5>(),
-                6 => pass.run::<6>(),
-                7 => pass.run::<7>(),
-                _ => pass.run::<8>(),
-            };
-            out[k] = z;
-            energy[k] = e;
-        }
-        for k in 0..K {
-            out[k] /= energy[k].max(f64::MIN_POSITIVE);
         }
         out
+    }
+
+    /// `A_r(lo + g) = sum_k x_r[k] conj(c[k + lo + g])` for `g` in `0..n`, every phase `r`:
+    /// `result[r * n + g]`.
+    fn lag_sums(&self, lo: i64, n: usize) -> Vec<Complex<f64>> {
+        self.arch.dispatch(|| self.lag_sums_body(lo, n))
+    }
+
+    #[inline(always)]
+    fn lag_sums_body(&self, lo: i64, n: usize) -> Vec<Complex<f64>> {
+        let spc = self.samples_per_chip;
+        let l = SHORT_CODE_LENGTH;
+        let base = lo.rem_euclid(l as i64) as usize;
+        let mut out = vec![Complex::new(0.0f64, 0.0); spc * n];
+        for b in (0..l).step_by(BLOCK) {
+            let e = (b + BLOCK).min(l);
+            for r in 0..spc {
+                let xr = &self.planes[2 * r * l + b..2 * r * l + e];
+                let xi = &self.planes[(2 * r + 1) * l + b..(2 * r + 1) * l + e];
+                for g in 0..n {
+                    let s = base + b + g;
+                    let (re, im) = dot(
+                        xr,
+                        xi,
+                        &self.sign_i[s..s + (e - b)],
+                        &self.sign_q[s..s + (e - b)],
+                    );
+                    out[r * n + g] += Complex::new(f64::from(re), f64::from(im));
+                }
+            }
+        }
+        out
+    }
+
+    /// `sum x conj(q) / sum |q|^2` of one delay from the lag sums starting at lag `lo`.
+    fn combine(&self, w: &DelayWeights, lo: i64, sums: &[Complex<f64>]) -> Complex<f64> {
+        let spc = self.samples_per_chip;
+        let n = sums.len() / spc;
+        let mut z = Complex::new(0.0f64, 0.0);
+        let mut energy = 0.0f64;
+        for r in 0..spc {
+            let g0 = (w.lags[r] - lo) as usize;
+            let wr = &w.weights[r];
+            for (j, &wj) in wr.iter().enumerate() {
+                z += sums[r * n + g0 + j] * wj;
+                for (j2, &wj2) in wr.iter().enumerate() {
+                    let d = j2 as i64 - j as i64 + WINDOW as i64 - 1;
+                    energy += wj * wj2 * self.autocorr[d as usize].re;
+                }
+            }
+        }
+        z / energy.max(f64::MIN_POSITIVE)
     }
 
     /// The direct reference of [`Self::correlate_many`]: 12-tap sums per sample.
@@ -208,96 +328,44 @@ impl Correlator {
     }
 }
 
-/// One delay's pass over a period (the inner loop of [`Correlator::correlate_many`]).
-struct Pass<'a> {
-    x: &'a [Complex<f32>],
-    tabs: &'a [[f32; 2 * HALF_TABLE]],
-    offs: [usize; 8],
-    bits_i: &'a [u8],
-    bits_q: &'a [u8],
-    /// Padded-table index of the period's first chip.
-    base: usize,
-    /// Lowest window start offset of the phases.
-    lo0: i64,
-}
-
-/// A window of `WINDOW + 1` chip bits from `start`: the phases' windows start at `lo0` or
-/// `lo0 + 1`.
-fn window(bits: &[u8], start: usize) -> usize {
-    bits[start..=start + WINDOW]
-        .iter()
-        .enumerate()
-        .fold(0usize, |p, (j, &b)| p | (usize::from(b) << j))
-}
-
-impl Pass<'_> {
-    /// `(sum x conj(q), sum |q|^2)` with `S` samples per chip.
-    fn run<const S: usize>(&self) -> (Complex<f64>, f64) {
-        const HALF_MASK: usize = HALF_TABLE - 1;
-        // Independent f32 accumulators per sample phase, flushed to f64 every FLUSH_CHIPS.
-        const FLUSH_CHIPS: usize = 64;
-        let end = SHORT_CODE_LENGTH + PAD;
-        let at = |base: usize| (base as i64 + self.lo0) as usize;
-        let mut base = self.base;
-        let (mut wi, mut wq) = (window(self.bits_i, at(base)), window(self.bits_q, at(base)));
-        let (mut z, mut e) = (Complex::new(0.0f64, 0.0), 0.0f64);
-        let (mut are, mut aim, mut aen) = ([0.0f32; S], [0.0f32; S], [0.0f32; S]);
-        let tabs: &[[f32; 2 * HALF_TABLE]; S] = match self.tabs.try_into() {
-            Ok(t) => t,
-            Err(_) => return (z, e),
-        };
-        for (c, block) in self.x.chunks_exact(S).enumerate() {
-            if c > 0 {
-                base += 1;
-                if base == end {
-                    // The code wraps: rebuild the windows.
-                    base = PAD;
-                    (wi, wq) = (window(self.bits_i, at(base)), window(self.bits_q, at(base)));
-                } else {
-                    let top = at(base) + WINDOW;
-                    wi = (wi >> 1) | (usize::from(self.bits_i[top]) << WINDOW);
-                    wq = (wq >> 1) | (usize::from(self.bits_q[top]) << WINDOW);
-                }
-                if c % FLUSH_CHIPS == 0 {
-                    for r in 0..S {
-                        z += Complex::new(f64::from(are[r]), f64::from(aim[r]));
-                        e += f64::from(aen[r]);
-                    }
-                    (are, aim, aen) = ([0.0; S], [0.0; S], [0.0; S]);
-                }
-            }
-            for r in 0..S {
-                let (xm, table, o) = (block[r], &tabs[r], self.offs[r]);
-                let (pi, pq) = (wi >> o, wq >> o);
-                let ti =
-                    table[pi & HALF_MASK] + table[HALF_TABLE + ((pi >> HALF_WINDOW) & HALF_MASK)];
-                let tq =
-                    table[pq & HALF_MASK] + table[HALF_TABLE + ((pq >> HALF_WINDOW) & HALF_MASK)];
-                // x conj(q) with q = ti - j tq.
-                are[r] += xm.re * ti - xm.im * tq;
-                aim[r] += xm.im * ti + xm.re * tq;
-                aen[r] += ti * ti + tq * tq;
-            }
+/// `(sum xr si - xi sq, sum xi si + xr sq)`: one lag's `sum x conj(c)` over a block, with
+/// `c = si - j sq`. Sixteen independent lanes so the loop vectorises.
+#[inline(always)]
+fn dot(xr: &[f32], xi: &[f32], si: &[f32], sq: &[f32]) -> (f32, f32) {
+    const W: usize = 16;
+    let (mut are, mut aim) = ([0.0f32; W], [0.0f32; W]);
+    let n = xr.len() / W * W;
+    for (((a, b), c), d) in xr[..n]
+        .chunks_exact(W)
+        .zip(xi[..n].chunks_exact(W))
+        .zip(si[..n].chunks_exact(W))
+        .zip(sq[..n].chunks_exact(W))
+    {
+        for t in 0..W {
+            are[t] += a[t] * c[t] - b[t] * d[t];
+            aim[t] += b[t] * c[t] + a[t] * d[t];
         }
-        for r in 0..S {
-            z += Complex::new(f64::from(are[r]), f64::from(aim[r]));
-            e += f64::from(aen[r]);
-        }
-        (z, e)
     }
+    let (mut re, mut im) = (are.iter().sum::<f32>(), aim.iter().sum::<f32>());
+    for t in n..xr.len() {
+        re += xr[t] * si[t] - xi[t] * sq[t];
+        im += xi[t] * si[t] + xr[t] * sq[t];
+    }
+    (re, im)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The table-driven path equals the direct 12-tap sums (to f32 rounding) for several
-    /// delays at once, across the code wrap, at 2 and 4 samples per chip.
+    /// The polyphase path equals the direct 12-tap sums (to f32 rounding) for several
+    /// delays at once, across the code wrap, at 2 and 4 samples per chip; with the wipe-off
+    /// folded in it equals wiping off first.
     #[test]
-    fn table_driven_correlation_matches_the_direct_one() {
+    fn polyphase_correlation_matches_the_direct_one() {
         let code = ShortCode::new();
         for spc in [2usize, 4] {
-            let corr = Correlator::new(&code, spc);
+            let mut corr = Correlator::new(&code, spc);
             let n = SHORT_CODE_LENGTH * spc;
             // Any signal will do: a deterministic pseudo-random one.
             let mut state = 12345u64;
@@ -317,6 +385,20 @@ mod tests {
             ] {
                 let d = [tau, tau - 0.625, tau + 0.625];
                 let fast = corr.correlate_many(&x, d, nu);
+                let (theta, w) = (
+                    0.7,
+                    2.0 * std::f64::consts::PI * 211.0 / (CHIP_RATE_HZ * spc as f64),
+                );
+                let (mixed, power) = corr.correlate_mixed(&x, theta, w, d, nu);
+                let direct = x.iter().map(|v| f64::from(v.norm_sqr())).sum::<f64>() / n as f64;
+                assert!(
+                    (power - direct).abs() < 1e-5 * direct,
+                    "{power} vs {direct}"
+                );
+                let wiped = corr.correlate_many(&crate::mix::mix(&x, theta, w), d, nu);
+                for (a, b) in mixed.iter().zip(&wiped) {
+                    assert!((a - b).norm() < 1e-6 * (1.0 + b.norm()), "{a} vs {b}");
+                }
                 for (k, &dk) in d.iter().enumerate() {
                     let slow = corr.correlate(&x, dk, nu);
                     assert!(
