@@ -2,6 +2,7 @@
 
 use std::path::PathBuf;
 
+use cellnav_proto::ids::Role;
 use clap::{Args, Parser, Subcommand};
 
 /// Navigation with cellular signals of opportunity: simulate scenarios and inspect the
@@ -15,6 +16,8 @@ pub struct Cli {
 }
 
 /// The top-level sub-commands.
+// Parsed once per run: the size of the `rx` flags does not matter.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Scenario simulation.
@@ -87,6 +90,9 @@ pub struct RxLteArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Publishing over Zenoh.
+    #[command(flatten)]
+    pub publish: PublishArgs,
 }
 
 /// `cellnav rx cdma INPUT`.
@@ -123,6 +129,74 @@ pub struct RxCdmaArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Publishing over Zenoh.
+    #[command(flatten)]
+    pub publish: PublishArgs,
+}
+
+/// `--publish` and its settings, shared by `rx cdma` and `rx lte`: the pseudoranges go out
+/// over Zenoh as a receiver agent's (every other flag here needs `--publish`).
+#[derive(Debug, Clone, Default, Args)]
+#[command(next_help_heading = "Publishing (Zenoh)")]
+pub struct PublishArgs {
+    /// Publish the pseudoranges over Zenoh as a receiver agent does (liveliness token,
+    /// announcement, one PseudorangeEpoch per epoch), for a running mapper or navigator.
+    #[arg(long)]
+    pub publish: bool,
+    /// Zenoh endpoints to connect to (comma-separated), e.g. tcp/127.0.0.1:7447.
+    #[arg(long, value_name = "ENDPOINTS", requires = "publish")]
+    pub connect: Option<String>,
+    /// Zenoh endpoints to listen on (comma-separated).
+    #[arg(long, value_name = "ENDPOINTS", requires = "publish")]
+    pub listen: Option<String>,
+    /// Zenoh mode (peer | client) [default: Zenoh's, peer].
+    #[arg(long, value_name = "MODE", requires = "publish")]
+    pub mode: Option<String>,
+    /// Zenoh configuration file (JSON5): authentication, TLS, access control.
+    #[arg(long, value_name = "FILE", requires = "publish")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Fleet [default: default].
+    #[arg(long, value_name = "F", requires = "publish")]
+    pub fleet: Option<String>,
+    /// Vehicle identifier [default: the recording's file name without extension, characters
+    /// outside A-Z a-z 0-9 _ - replaced by -].
+    #[arg(long, value_name = "ID", requires = "publish")]
+    pub vehicle: Option<String>,
+    /// Role announced (mapper | navigator) [default: navigator].
+    #[arg(long, value_name = "ROLE", value_parser = parse_role, requires = "publish")]
+    pub role: Option<Role>,
+    /// Known, constant WGS-84 height of the receiver to announce (m), for a 2-D solution.
+    #[arg(
+        long,
+        value_name = "M",
+        requires = "publish",
+        allow_negative_numbers = true
+    )]
+    pub known_height_m: Option<f64>,
+    /// UTC time of the recording's first sample, ISO 8601 (2024-05-01T12:00:00.5Z); overrides
+    /// the SigMF core:datetime [default: the metadata's, else the time of the run].
+    #[arg(long, value_name = "UTC", requires = "publish")]
+    pub start_time: Option<String>,
+    /// Replay speed: 1 = the recording's real time, 0 = as fast as the receiver runs
+    /// [default: 0].
+    #[arg(
+        long,
+        value_name = "X",
+        requires = "publish",
+        allow_negative_numbers = true
+    )]
+    pub speed: Option<f64>,
+    /// Wait up to this long (s) for a subscriber before the first epoch [default: 2].
+    #[arg(long, value_name = "S", requires = "publish")]
+    pub wait_for_subscribers: Option<f64>,
+}
+
+fn parse_role(s: &str) -> Result<Role, String> {
+    match s {
+        "mapper" => Ok(Role::Mapper),
+        "navigator" => Ok(Role::Navigator),
+        _ => Err(format!("{s:?}: expected mapper or navigator")),
+    }
 }
 
 /// Pseudorange file formats.

@@ -15,6 +15,7 @@ mod progress;
 mod recording;
 mod rx_cdma;
 mod rx_lte;
+mod rx_publish;
 mod scenarios_cmd;
 mod sim_cmd;
 #[cfg(test)]

@@ -10,15 +10,17 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use cellnav_cdma::paging_message::SystemParametersMessage;
 use cellnav_cdma::receiver::{PseudorangeMeasurement, Receiver, ReceiverConfig, ReceiverEvent};
-use cellnav_cdma::short_code::CHIP_RATE_HZ;
+use cellnav_cdma::short_code::{CHIP_RATE_HZ, SHORT_CODE_LENGTH};
 use cellnav_cdma::sync_message::SyncChannelMessage;
 use cellnav_dsp::resample::Resampler;
+use cellnav_proto::ids::System;
 use num_complex::Complex;
 
 use crate::cli::{RxCdmaArgs, RxOutputFormat};
 use crate::output::{Align, Table, print_stdout};
 use crate::progress::EpochProgress;
 use crate::recording::{InputFlags, Recording};
+use crate::rx_publish::{Measurement, Publisher, ReceiverInfo};
 
 /// Carrier assumed when neither the metadata nor `--center-frequency` gives one: US cellular
 /// band class 0, CDMA channel 283 (the chapter's test network, 882.75 MHz).
@@ -105,6 +107,8 @@ fn record(
     events: Vec<ReceiverEvent>,
     bts: &mut BTreeMap<u16, BtsSummary>,
     sink: &mut Option<PseudorangeSink>,
+    publisher: &mut Option<Publisher>,
+    rate_hz: f64,
 ) -> Result<()> {
     for e in events {
         match e {
@@ -131,6 +135,17 @@ fn record(
                 b.pseudoranges += 1;
                 if let Some(s) = sink {
                     s.write(&p)?;
+                }
+                if let Some(publisher) = publisher {
+                    publisher.push(Measurement {
+                        code: p.pn_offset,
+                        time_s: p.sample_index as f64 / rate_hz,
+                        pseudorange_m: p.pseudorange_m,
+                        sigma_m: p.sigma_m,
+                        cn0_db_hz: p.cn0_db_hz,
+                        doppler_hz: p.doppler_hz,
+                        lock_time_s: p.lock_time_s,
+                    });
                 }
             }
             ReceiverEvent::LostLock { .. } => {}
@@ -252,6 +267,20 @@ pub fn run(args: &RxCdmaArgs) -> Result<()> {
         None => None,
     };
     let per_block = rx.samples_per_block() as u64;
+    // Pseudoranges come every `round(1 / (rate T_sub))` code periods (the receiver's rule).
+    let t_sub = SHORT_CODE_LENGTH as f64 / CHIP_RATE_HZ;
+    let interval_s = (1.0 / (args.rate * t_sub)).round().max(1.0) * t_sub;
+    let mut publisher = Publisher::start(
+        &args.publish,
+        &rec,
+        ReceiverInfo {
+            system: System::Cdma,
+            carrier_hz: carrier,
+            interval_s,
+            period_m: SHORT_CODE_LENGTH as f64 * cellnav_cdma::tracking::SPEED_OF_LIGHT_M_S
+                / CHIP_RATE_HZ,
+        },
+    )?;
     let total_blocks = (rec.samples as f64 * rate_hz / d.sample_rate_hz) as u64 / per_block;
     let progress = EpochProgress::new(!args.quiet, "rx cdma");
     let mut bts = BTreeMap::new();
@@ -266,7 +295,10 @@ pub fn run(args: &RxCdmaArgs) -> Result<()> {
             }
         }
         .context("receiver")?;
-        record(events, &mut bts, &mut sink)?;
+        record(events, &mut bts, &mut sink, &mut publisher, rate_hz)?;
+        if let Some(p) = &mut publisher {
+            p.flush(rx.blocks_processed() as f64 * per_block as f64 / rate_hz)?;
+        }
         progress.update(rx.blocks_processed() as usize, total_blocks as usize);
         Ok(())
     })?;
@@ -274,6 +306,10 @@ pub fn run(args: &RxCdmaArgs) -> Result<()> {
     if let Some(s) = sink {
         s.finish()?;
     }
+    let published = match publisher {
+        Some(p) => Some(p.finish()?),
+        None => None,
+    };
     let secs = rec.samples as f64 / d.sample_rate_hz;
     let mut text = format!(
         "{}: {} samples ({secs:.2} s at {:.4} MHz, {}), {} code periods, {} BTS\n",
@@ -288,5 +324,8 @@ pub fn run(args: &RxCdmaArgs) -> Result<()> {
         text.push_str("recording shorter than one 26.67 ms code period: nothing to search\n");
     }
     text.push_str(&table(&bts));
+    if let Some(line) = published {
+        text.push_str(&line);
+    }
     print_stdout(&text)
 }

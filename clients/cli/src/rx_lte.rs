@@ -13,12 +13,16 @@ use anyhow::{Context, Result, bail};
 use cellnav_lte::frame::DuplexMode;
 use cellnav_lte::mib::PhichDuration;
 use cellnav_lte::ofdm::CyclicPrefix;
+use cellnav_lte::pseudorange::SPEED_OF_LIGHT_M_S;
 use cellnav_lte::receiver::{LteReceiver, PseudorangeEpoch, ReceiverConfig, ReceiverEvent};
+use cellnav_lte::tracking::T_SUB_S;
+use cellnav_proto::ids::System;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cli::{RxLteArgs, RxOutputFormat};
 use crate::output::{Align, Table, print_stdout};
 use crate::recording::{InputFlags, Recording};
+use crate::rx_publish::{Measurement, Publisher, ReceiverInfo};
 
 /// Pseudorange file writer.
 struct PseudorangeSink {
@@ -91,6 +95,7 @@ fn record(
     events: Vec<ReceiverEvent>,
     counts: &mut BTreeMap<u16, usize>,
     sink: &mut Option<PseudorangeSink>,
+    publisher: &mut Option<Publisher>,
 ) -> Result<()> {
     for e in events {
         match e {
@@ -98,6 +103,18 @@ fn record(
                 *counts.entry(p.cell_id).or_default() += 1;
                 if let Some(s) = sink {
                     s.write(&p)?;
+                }
+                if let Some(publisher) = publisher {
+                    // The SSS-loop pseudorange `c * frame start` and its eq. (41) sigma.
+                    publisher.push(Measurement {
+                        code: p.cell_id,
+                        time_s: p.code_start_s,
+                        pseudorange_m: p.pseudorange_m,
+                        sigma_m: p.sigma_m,
+                        cn0_db_hz: p.cn0_db_hz,
+                        doppler_hz: p.doppler_hz,
+                        lock_time_s: p.lock_time_s,
+                    });
                 }
             }
             ReceiverEvent::Lost {
@@ -253,22 +270,50 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
         Some(p) => Some(PseudorangeSink::create(p, args.output_format)?),
         None => None,
     };
+    // One pseudorange per cell every `round(1 / (rate T_frame))` frames (the receiver's
+    // rule); the ambiguity is the 10 ms frame.
+    let every = ((1.0 / T_SUB_S) / args.rate).round().max(1.0);
+    let mut publisher = Publisher::start(
+        &args.publish,
+        &rec,
+        ReceiverInfo {
+            system: System::Lte,
+            carrier_hz: d.center_frequency_hz,
+            interval_s: every * T_SUB_S,
+            period_m: SPEED_OF_LIGHT_M_S * T_SUB_S,
+        },
+    )?;
     let bar = progress(!args.quiet, rec.bytes);
     let mut counts = BTreeMap::new();
+    let mut pushed = 0u64;
     rec.for_each_block(|samples, read| {
         record(
             rx.push(samples).context("receiver")?,
             &mut counts,
             &mut sink,
+            &mut publisher,
         )?;
+        pushed += samples.len() as u64;
+        if let Some(p) = &mut publisher {
+            p.flush(pushed as f64 / d.sample_rate_hz)?;
+        }
         bar.set_position(read);
         Ok(())
     })?;
-    record(rx.finish().context("receiver")?, &mut counts, &mut sink)?;
+    record(
+        rx.finish().context("receiver")?,
+        &mut counts,
+        &mut sink,
+        &mut publisher,
+    )?;
     bar.finish_and_clear();
     if let Some(s) = sink {
         s.finish()?;
     }
+    let published = match publisher {
+        Some(p) => Some(p.finish()?),
+        None => None,
+    };
     let secs = rec.samples as f64 / d.sample_rate_hz;
     let cells = rx.cells();
     let mut text = format!(
@@ -290,6 +335,9 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
     text.push_str(&system_information(&rx));
     if cells.iter().any(|c| c.mib.is_none() && c.crs.is_some()) {
         text.push_str("* from the cell-specific reference signals (no MIB decoded)\n");
+    }
+    if let Some(line) = published {
+        text.push_str(&line);
     }
     print_stdout(&text)
 }
