@@ -1,5 +1,8 @@
 //! The agent's configuration: a plain serde struct with documented defaults (a TOML file,
-//! then `CELLNAV_*` environment variables and flags override it in `main.rs`).
+//! then `CELLNAV_*` environment variables and flags override it in `main.rs`), and the
+//! choice of the measurement source from the command line ([`choose_source`]).
+
+use std::path::{Path, PathBuf};
 
 use cellnav_proto::ids::{Role, check_id};
 use cellnav_service_common::zenoh_cfg::ZenohSettings;
@@ -113,9 +116,171 @@ impl AgentConfig {
     }
 }
 
+/// Where the agent's epochs come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceChoice {
+    /// A scenario file: the measurement-level simulator, an INS scenario, or (with
+    /// `signal_level`) synthesised baseband through the receiver.
+    Scenario {
+        /// The scenario file.
+        path: PathBuf,
+        /// Run the vehicle at the signal level.
+        signal_level: bool,
+    },
+    /// Live IQ blocks from a front end on this host ([`crate::LiveSource`]).
+    Frontend {
+        /// The front end's service name.
+        service: String,
+        /// The receiver to run.
+        system: crate::LiveSystem,
+    },
+}
+
+/// The command line's source flags, as given.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SourceFlags<'a> {
+    /// `--scenario FILE`.
+    pub scenario: Option<&'a Path>,
+    /// `--signal-level`.
+    pub signal_level: bool,
+    /// `--frontend SERVICE`.
+    pub frontend: Option<&'a str>,
+    /// `--system cdma|lte`.
+    pub system: Option<&'a str>,
+    /// Names of the front-end-only flags given (`--frontend-sample-rate`, ...).
+    pub frontend_only: Vec<&'static str>,
+    /// `--role`.
+    pub role: Option<Role>,
+}
+
+/// Picks the source from the flags; every bad combination is an error that names the flags.
+pub fn choose_source(f: &SourceFlags<'_>) -> anyhow::Result<SourceChoice> {
+    match (f.scenario, f.frontend) {
+        (None, None) => anyhow::bail!(
+            "no source: give --scenario FILE (a simulated vehicle) or --frontend SERVICE \
+             --system cdma|lte (the receiver on live IQ from cellnav-frontend)"
+        ),
+        (Some(p), Some(s)) => anyhow::bail!(
+            "--scenario {} and --frontend {s:?} are two sources: give one",
+            p.display()
+        ),
+        (Some(path), None) => {
+            if let Some(system) = f.system {
+                anyhow::bail!(
+                    "--system {system} is for --frontend; a scenario's systems come from its file"
+                );
+            }
+            if let Some(flag) = f.frontend_only.first() {
+                anyhow::bail!("{flag} is for --frontend, not --scenario");
+            }
+            Ok(SourceChoice::Scenario {
+                path: path.to_owned(),
+                signal_level: f.signal_level,
+            })
+        }
+        (None, Some(service)) => {
+            if f.signal_level {
+                anyhow::bail!(
+                    "--signal-level is for --scenario; --frontend already runs the receiver on live IQ"
+                );
+            }
+            let Some(system) = f.system else {
+                anyhow::bail!("--frontend {service:?} needs --system cdma|lte");
+            };
+            let system = system
+                .parse()
+                .map_err(|e| anyhow::anyhow!("--system: {e}"))?;
+            if f.role == Some(Role::Mapper) {
+                anyhow::bail!(
+                    "--role mapper with --frontend: a mapper needs its own GNSS fixes and the live \
+                     source has no GNSS input; its vehicle is a navigator"
+                );
+            }
+            Ok(SourceChoice::Frontend {
+                service: service.to_owned(),
+                system,
+            })
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn source_combinations_are_checked() {
+        let scenario = Path::new("s.toml");
+        let ok = |f: SourceFlags<'_>| choose_source(&f).expect("valid");
+        let err = |f: SourceFlags<'_>| choose_source(&f).expect_err("invalid").to_string();
+        assert_eq!(
+            ok(SourceFlags {
+                scenario: Some(scenario),
+                signal_level: true,
+                ..SourceFlags::default()
+            }),
+            SourceChoice::Scenario {
+                path: scenario.into(),
+                signal_level: true
+            }
+        );
+        assert_eq!(
+            ok(SourceFlags {
+                frontend: Some("sdr0"),
+                system: Some("lte"),
+                frontend_only: vec!["--frontend-sample-rate"],
+                ..SourceFlags::default()
+            }),
+            SourceChoice::Frontend {
+                service: "sdr0".into(),
+                system: crate::LiveSystem::Lte
+            }
+        );
+        assert!(err(SourceFlags::default()).contains("no source"));
+        let both = err(SourceFlags {
+            scenario: Some(scenario),
+            frontend: Some("sdr0"),
+            ..SourceFlags::default()
+        });
+        assert!(both.contains("two sources"), "{both}");
+        let e = err(SourceFlags {
+            frontend: Some("sdr0"),
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("needs --system"), "{e}");
+        let e = err(SourceFlags {
+            frontend: Some("sdr0"),
+            system: Some("gsm"),
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("gsm") && e.contains("cdma or lte"), "{e}");
+        let e = err(SourceFlags {
+            frontend: Some("sdr0"),
+            system: Some("cdma"),
+            signal_level: true,
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("--signal-level"), "{e}");
+        let e = err(SourceFlags {
+            frontend: Some("sdr0"),
+            system: Some("cdma"),
+            role: Some(Role::Mapper),
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("GNSS"), "{e}");
+        let e = err(SourceFlags {
+            scenario: Some(scenario),
+            system: Some("cdma"),
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("--system"), "{e}");
+        let e = err(SourceFlags {
+            scenario: Some(scenario),
+            frontend_only: vec!["--frontend-sample-rate"],
+            ..SourceFlags::default()
+        });
+        assert!(e.contains("--frontend-sample-rate"), "{e}");
+    }
 
     #[test]
     fn defaults_parse_and_bad_values_name_the_field() {

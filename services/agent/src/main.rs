@@ -1,4 +1,10 @@
-//! `cellnav-agent`: one vehicle of a scenario, published over Zenoh.
+//! `cellnav-agent`: one vehicle's measurements, published over Zenoh.
+//!
+//! The source is a scenario (`--scenario FILE`: the measurement-level simulator, an INS
+//! scenario, or `--signal-level` synthesis through the receiver) or a live front end on this
+//! host (`--frontend SERVICE --system cdma|lte`: the receiver on the IQ blocks of a
+//! `cellnav-frontend`, [`cellnav_agent::LiveSource`]); exactly one of them
+//! ([`cellnav_agent::config::choose_source`] names a bad combination).
 //!
 //! Configuration in layers: defaults, then `--config FILE` (TOML, [`AgentConfig`]), then
 //! `CELLNAV_*` environment variables and flags.
@@ -6,7 +12,11 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use cellnav_agent::{AgentConfig, InsScenarioSource, SignalSource, SimulatorSource, serve};
+use cellnav_agent::config::{SourceChoice, SourceFlags, choose_source};
+use cellnav_agent::{
+    AgentConfig, InsScenarioSource, LiveConfig, LiveSource, SignalSource, SimulatorSource, serve,
+    serve_with_health,
+};
 use cellnav_proto::ids::Role;
 use cellnav_service_common::{shutdown, zenoh_cfg};
 use clap::Parser;
@@ -22,10 +32,39 @@ struct Args {
     #[arg(long, value_name = "FILE", env = "CELLNAV_AGENT_CONFIG")]
     config: Option<PathBuf>,
     /// Scenario file (TOML) to simulate (a fleet scenario, or an INS scenario with
-    /// `kind = "ins"`).
+    /// `kind = "ins"`). Either this or --frontend.
     #[arg(long, value_name = "FILE", env = "CELLNAV_SCENARIO")]
-    scenario: PathBuf,
-    /// Vehicle of the scenario to publish.
+    scenario: Option<PathBuf>,
+    /// Live source: the front end's service name (`cellnav-frontend --service NAME`, the
+    /// iceoryx2 service cellnav/iq/NAME on this host). Either this or --scenario.
+    #[arg(long, value_name = "SERVICE", env = "CELLNAV_FRONTEND")]
+    frontend: Option<String>,
+    /// Live source: the receiver to run on the front end's IQ (cdma | lte).
+    #[arg(long, value_name = "SYSTEM", env = "CELLNAV_SYSTEM")]
+    system: Option<String>,
+    /// Live source: the sample rate the front end must have (Hz) [default: the front end's].
+    #[arg(long, value_name = "HZ", env = "CELLNAV_FRONTEND_SAMPLE_RATE")]
+    frontend_sample_rate: Option<f64>,
+    /// Live source: the centre frequency the front end must have (Hz) [default: the front end's].
+    #[arg(long, value_name = "HZ", env = "CELLNAV_FRONTEND_CENTER_FREQUENCY")]
+    frontend_center_frequency: Option<f64>,
+    /// Live source: the source format the front end must have (cf32_le | ci16_le | ci8 | cu8)
+    /// [default: any].
+    #[arg(long, value_name = "FMT", env = "CELLNAV_FRONTEND_FORMAT")]
+    frontend_format: Option<String>,
+    /// Live source: epoch rate (Hz) [default: 10].
+    #[arg(long, value_name = "HZ", env = "CELLNAV_EPOCH_RATE_HZ")]
+    epoch_rate: Option<f64>,
+    /// Live source: no block for this long degrades the agent's health (ms) [default: 1000].
+    #[arg(long, value_name = "MS", env = "CELLNAV_FRONTEND_STALL_MS")]
+    frontend_stall_ms: Option<u64>,
+    /// Live source: the front end's --buffer-blocks (they must agree) [default: 8].
+    #[arg(long, value_name = "N")]
+    frontend_buffer_blocks: Option<usize>,
+    /// Live source: the front end's --max-subscribers (they must agree) [default: 8].
+    #[arg(long, value_name = "N")]
+    frontend_max_subscribers: Option<usize>,
+    /// Vehicle identifier (with --scenario: the scenario's vehicle to publish).
     #[arg(long, value_name = "ID", env = "CELLNAV_VEHICLE")]
     vehicle: String,
     /// Fleet [default: default].
@@ -46,13 +85,14 @@ struct Args {
     /// Zenoh mode (peer | client).
     #[arg(long, value_name = "MODE", env = "CELLNAV_ZENOH_MODE")]
     mode: Option<String>,
-    /// Time acceleration: 1 = real time, 10 = 10x, 0 = as fast as possible [default: 1].
+    /// Time acceleration: 1 = real time, 10 = 10x, 0 = as fast as possible [default: 1; 0
+    /// with --frontend, which paces itself].
     #[arg(long, value_name = "X", env = "CELLNAV_SPEED")]
     speed: Option<f64>,
     /// Known, constant WGS-84 height to announce (m) [default: the scenario trajectory's, if constant].
     #[arg(long, value_name = "M", env = "CELLNAV_KNOWN_HEIGHT_M")]
     known_height_m: Option<f64>,
-    /// Declared epoch rate (Hz) [default: the scenario's].
+    /// Declared epoch rate (Hz) [default: the scenario's, or --epoch-rate].
     #[arg(long, value_name = "HZ", env = "CELLNAV_DECLARED_RATE_HZ")]
     declared_rate_hz: Option<f64>,
     /// Stop after this many epochs.
@@ -125,8 +165,84 @@ async fn main() -> anyhow::Result<()> {
         )
         .init();
     let args = Args::parse();
-    let config = load_config(&args)?;
-    let path = &args.scenario;
+    let frontend_only: Vec<&'static str> = [
+        (
+            "--frontend-sample-rate",
+            args.frontend_sample_rate.is_some(),
+        ),
+        (
+            "--frontend-center-frequency",
+            args.frontend_center_frequency.is_some(),
+        ),
+        ("--frontend-format", args.frontend_format.is_some()),
+        ("--epoch-rate", args.epoch_rate.is_some()),
+        ("--frontend-stall-ms", args.frontend_stall_ms.is_some()),
+        (
+            "--frontend-buffer-blocks",
+            args.frontend_buffer_blocks.is_some(),
+        ),
+        (
+            "--frontend-max-subscribers",
+            args.frontend_max_subscribers.is_some(),
+        ),
+    ]
+    .into_iter()
+    .filter_map(|(name, given)| given.then_some(name))
+    .collect();
+    let choice = choose_source(&SourceFlags {
+        scenario: args.scenario.as_deref(),
+        signal_level: args.signal_level,
+        frontend: args.frontend.as_deref(),
+        system: args.system.as_deref(),
+        frontend_only,
+        role: args.role,
+    })?;
+    let mut config = load_config(&args)?;
+    let path = match choice {
+        SourceChoice::Scenario { path, .. } => path,
+        SourceChoice::Frontend { service, system } => {
+            let mut live = LiveConfig::new(&service, system);
+            live.sample_rate_hz = args.frontend_sample_rate;
+            live.center_frequency_hz = args.frontend_center_frequency;
+            if let Some(f) = &args.frontend_format {
+                live.source_format = Some(f.parse().context("--frontend-format")?);
+            }
+            if let Some(r) = args.epoch_rate {
+                live.epoch_rate_hz = r;
+            }
+            if let Some(ms) = args.frontend_stall_ms {
+                live.stall_timeout = std::time::Duration::from_millis(ms);
+            }
+            if let Some(n) = args.frontend_buffer_blocks {
+                live.service_config.subscriber_buffer_blocks = n;
+            }
+            if let Some(n) = args.frontend_max_subscribers {
+                live.service_config.max_subscribers = n;
+            }
+            if args.speed.is_none() {
+                config.speed = 0.0; // the front end paces the blocks
+            }
+            // iceoryx2's own console logger: errors only unless IOX2_LOG_LEVEL says otherwise.
+            iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
+            let mut source = LiveSource::new(live)?;
+            let health = source.health();
+            let stats = source.stats();
+            let report = serve_with_health(
+                config,
+                Box::new(source),
+                Some(health),
+                shutdown::on_ctrl_c(),
+                None,
+            )
+            .await?;
+            println!("{}", serde_json::to_string(&report)?);
+            // The live source's counters (blocks, gaps, missed blocks, restarts, losses).
+            let stats = stats.lock().map(|s| s.clone()).unwrap_or_default();
+            println!("{}", serde_json::to_string(&stats)?);
+            return Ok(());
+        }
+    };
+    let path = &path;
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let label = path.display().to_string();

@@ -7,6 +7,15 @@
 //! [`zenoh::qos::CongestionControl::Block`], so a subscriber has the mapper's state before the
 //! pseudoranges of the same time. `seq` counts published pseudorange epochs from 0.
 //!
+//! Health: a source may report its [`SourceHealth`] on a `watch` channel
+//! ([`serve_with_health`], [`serve_on_with_health`]; the live front-end source does). The
+//! liveliness token stands for "this vehicle is producing measurements": it is declared while
+//! the source is healthy and undeclared while it is degraded (a front end that died or
+//! stalled), so the mapper and navigator see the vehicle leave and come back through the
+//! liveliness they already watch. The agent itself keeps running (announcements and their
+//! queryable continue), logs every change, and counts it in [`AgentProgress`]. A source
+//! without a health channel is healthy for the whole run.
+//!
 //! Reliability: Zenoh's publisher default is `Reliability::Reliable`; the setter is behind
 //! Zenoh's `unstable` feature, which the workspace does not enable, so the default is relied
 //! on.
@@ -22,6 +31,7 @@ use cellnav_service_common::zenoh_cfg;
 use serde::Serialize;
 use tokio::sync::{mpsc, watch};
 use zenoh::Session;
+use zenoh::liveliness::LivelinessToken;
 
 use crate::announce::Announcer;
 use crate::config::AgentConfig;
@@ -53,6 +63,21 @@ pub struct AgentProgress {
     pub last_time_ns: Option<i64>,
     /// Whether the run has ended.
     pub finished: bool,
+    /// Why the source is degraded right now (`None`: healthy); see [`SourceHealth`].
+    pub degraded: Option<String>,
+    /// Changes between healthy and degraded since the source's initial state.
+    pub health_changes: u64,
+}
+
+/// The health a source reports while it runs (the live front-end source: whether blocks
+/// arrive from a live front end).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SourceHealth {
+    /// Producing measurements.
+    Healthy,
+    /// Not producing them, and why (front end gone, stalled, refused header).
+    Degraded(String),
 }
 
 /// Why a run ended.
@@ -90,9 +115,21 @@ pub async fn serve(
     shutdown: Shutdown,
     progress: Option<watch::Sender<AgentProgress>>,
 ) -> anyhow::Result<AgentReport> {
+    serve_with_health(config, source, None, shutdown, progress).await
+}
+
+/// [`serve()`] with the source's health channel (see the module: the liveliness token follows
+/// it).
+pub async fn serve_with_health(
+    config: AgentConfig,
+    source: Box<dyn MeasurementSource>,
+    health: Option<watch::Receiver<SourceHealth>>,
+    shutdown: Shutdown,
+    progress: Option<watch::Sender<AgentProgress>>,
+) -> anyhow::Result<AgentReport> {
     config.validate()?;
     let session = zenoh_cfg::open(&config.zenoh).await?;
-    let result = serve_on(&session, config, source, shutdown, progress).await;
+    let result = serve_on_with_health(&session, config, source, health, shutdown, progress).await;
     if let Err(e) = session.close().await {
         tracing::warn!(error = %e, "closing the zenoh session");
     }
@@ -105,6 +142,18 @@ pub async fn serve_on(
     session: &Session,
     config: AgentConfig,
     source: Box<dyn MeasurementSource>,
+    shutdown: Shutdown,
+    progress: Option<watch::Sender<AgentProgress>>,
+) -> anyhow::Result<AgentReport> {
+    serve_on_with_health(session, config, source, None, shutdown, progress).await
+}
+
+/// [`serve_on`] with the source's health channel (see the module).
+pub async fn serve_on_with_health(
+    session: &Session,
+    config: AgentConfig,
+    source: Box<dyn MeasurementSource>,
+    health: Option<watch::Receiver<SourceHealth>>,
     mut shutdown: Shutdown,
     progress: Option<watch::Sender<AgentProgress>>,
 ) -> anyhow::Result<AgentReport> {
@@ -128,11 +177,15 @@ pub async fn serve_on(
     announcement.validate()?;
 
     let mut epochs = spawn_source(source)?;
-    let token = session
-        .liveliness()
-        .declare_token(keys::alive(fleet, role, vehicle)?)
-        .await
-        .map_err(|e| anyhow!("declaring the liveliness token: {e}"))?;
+    let mut liveliness = Liveliness {
+        session: session.clone(),
+        key: keys::alive(fleet, role, vehicle)?,
+        token: None,
+        health,
+    };
+    let mut progress_now = AgentProgress::default();
+    liveliness.follow_health(&mut progress_now).await?;
+    progress_now.health_changes = 0; // counted from the initial state
     let mut out = Outputs::declare(session, fleet, vehicle).await?;
     tracing::info!(
         fleet,
@@ -145,8 +198,9 @@ pub async fn serve_on(
 
     let mut run = Run {
         config: &config,
-        progress: AgentProgress::default(),
+        progress: progress_now,
         watcher: progress,
+        liveliness,
     };
     let result = run
         .publish_all(session, &mut out, &mut epochs, &mut shutdown, announcement)
@@ -154,9 +208,7 @@ pub async fn serve_on(
     run.progress.finished = true;
     run.notify();
     drop(epochs);
-    if let Err(e) = token.undeclare().await {
-        tracing::warn!(error = %e, "undeclaring the liveliness token");
-    }
+    run.liveliness.withdraw().await;
     out.undeclare().await;
     let stop = result?;
     tracing::info!(
@@ -191,27 +243,101 @@ fn spawn_source(
     Ok(rx)
 }
 
+/// The liveliness token, declared while the source is healthy.
+struct Liveliness {
+    session: Session,
+    key: String,
+    token: Option<LivelinessToken>,
+    health: Option<watch::Receiver<SourceHealth>>,
+}
+
+impl Liveliness {
+    /// Declares or withdraws the token after the source's current health, recording it.
+    async fn follow_health(&mut self, progress: &mut AgentProgress) -> anyhow::Result<()> {
+        let health = self
+            .health
+            .as_mut()
+            .map_or(SourceHealth::Healthy, |h| h.borrow_and_update().clone());
+        let degraded = match health {
+            SourceHealth::Healthy => None,
+            SourceHealth::Degraded(why) => Some(why),
+        };
+        if degraded.is_some() != progress.degraded.is_some() {
+            progress.health_changes += 1;
+        }
+        match &degraded {
+            None if self.token.is_none() => {
+                let token = self
+                    .session
+                    .liveliness()
+                    .declare_token(&self.key)
+                    .await
+                    .map_err(|e| anyhow!("declaring the liveliness token: {e}"))?;
+                self.token = Some(token);
+                tracing::info!(key = %self.key, "source healthy: liveliness token declared");
+            }
+            Some(why) if self.token.is_some() || progress.degraded.as_ref() != Some(why) => {
+                tracing::warn!(key = %self.key, reason = %why, "source degraded: liveliness token withdrawn");
+                self.withdraw().await;
+            }
+            _ => {}
+        }
+        progress.degraded = degraded;
+        Ok(())
+    }
+
+    /// Waits for the next health change; never returns without a health channel (or once
+    /// the source dropped it).
+    async fn changed(&mut self) {
+        match self.health.as_mut() {
+            Some(h) => {
+                if h.changed().await.is_err() {
+                    self.health = None; // the source ended; keep the last state
+                    std::future::pending::<()>().await;
+                }
+            }
+            None => std::future::pending::<()>().await,
+        }
+    }
+
+    async fn withdraw(&mut self) {
+        if let Some(token) = self.token.take()
+            && let Err(e) = token.undeclare().await
+        {
+            tracing::warn!(error = %e, "undeclaring the liveliness token");
+        }
+    }
+}
+
 struct Run<'a> {
     config: &'a AgentConfig,
     progress: AgentProgress,
     watcher: Option<watch::Sender<AgentProgress>>,
-}
-
-/// The next epoch, or why there is none.
-async fn next(
-    epochs: &mut mpsc::Receiver<AgentEpoch>,
-    shutdown: &mut Shutdown,
-) -> Result<AgentEpoch, StopReason> {
-    if shutdown.is_triggered() {
-        return Err(StopReason::Shutdown);
-    }
-    tokio::select! {
-        e = epochs.recv() => e.ok_or(StopReason::EndOfSource),
-        _ = shutdown.wait() => Err(StopReason::Shutdown),
-    }
+    liveliness: Liveliness,
 }
 
 impl Run<'_> {
+    /// The next epoch, or why there is none; follows the source's health meanwhile.
+    async fn next(
+        &mut self,
+        epochs: &mut mpsc::Receiver<AgentEpoch>,
+        shutdown: &mut Shutdown,
+    ) -> anyhow::Result<Result<AgentEpoch, StopReason>> {
+        loop {
+            if shutdown.is_triggered() {
+                return Ok(Err(StopReason::Shutdown));
+            }
+            tokio::select! {
+                e = epochs.recv() => return Ok(e.ok_or(StopReason::EndOfSource)),
+                _ = shutdown.wait() => return Ok(Err(StopReason::Shutdown)),
+                _ = self.liveliness.changed() => {
+                    self.liveliness.follow_health(&mut self.progress).await?;
+                    self.notify();
+                }
+            }
+        }
+    }
+
     fn notify(&self) {
         if let Some(w) = &self.watcher {
             w.send_replace(self.progress.clone());
@@ -228,7 +354,7 @@ impl Run<'_> {
     ) -> anyhow::Result<StopReason> {
         out.wait_for_subscribers(self.config.wait_for_subscribers_s, shutdown)
             .await;
-        let mut epoch = match next(epochs, shutdown).await {
+        let mut epoch = match self.next(epochs, shutdown).await? {
             Ok(e) => e,
             Err(stop) => return Ok(stop),
         };
@@ -270,7 +396,7 @@ impl Run<'_> {
             let e = std::mem::replace(epoch, empty_epoch());
             out.publish(e, &mut self.progress).await?;
             self.notify();
-            match next(epochs, shutdown).await {
+            match self.next(epochs, shutdown).await? {
                 Ok(e) => *epoch = e,
                 Err(stop) => return Ok(stop),
             }

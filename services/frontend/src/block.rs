@@ -10,7 +10,13 @@ use num_complex::Complex;
 pub const MAX_BLOCK_SAMPLES: usize = 65_536;
 
 /// One complex baseband sample in shared memory (full scale +-1, see `cellnav_dsp::iq`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, ZeroCopySend)]
+///
+/// Same layout as `num_complex::Complex<f32>` (`#[repr(C)]`, two `f32`, no padding): both are
+/// `bytemuck::Pod`, so a block reads as `&[Complex<f32>]` in place
+/// ([`crate::ReceivedBlock::complex_samples`]).
+#[derive(
+    Debug, Clone, Copy, Default, PartialEq, ZeroCopySend, bytemuck::Pod, bytemuck::Zeroable,
+)]
 #[type_name("cellnav::IqSample.v1")]
 #[repr(C)]
 pub struct IqSample {

@@ -49,6 +49,12 @@ impl ReceivedBlock {
         self.sample.payload()
     }
 
+    /// The samples as `Complex<f32>`, in place in shared memory (no copy: [`IqSample`] and
+    /// `Complex<f32>` have the same layout, checked by `bytemuck`).
+    pub fn complex_samples(&self) -> &[Complex<f32>] {
+        bytemuck::cast_slice(self.samples())
+    }
+
     /// Appends the samples to `out` as `Complex<f32>`.
     pub fn copy_into(&self, out: &mut Vec<Complex<f32>>) {
         out.extend(self.samples().iter().map(|s| Complex::new(s.re, s.im)));

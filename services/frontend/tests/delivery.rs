@@ -341,6 +341,12 @@ fn in_process_round_trip_and_block_size_limits() {
     let mut copy = Vec::new();
     b.copy_into(&mut copy);
     assert_eq!(copy, big);
+    // The in-place view: the same values at the shared-memory address itself.
+    assert_eq!(b.complex_samples(), &big[..]);
+    assert_eq!(
+        b.complex_samples().as_ptr() as usize,
+        b.samples().as_ptr() as usize
+    );
     assert!(ServiceConfig::new("").iceoryx_service_name().is_err());
 }
 
