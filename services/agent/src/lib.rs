@@ -21,8 +21,10 @@
 //!   (IMU batches, GNSS fixes, tower pseudoranges) and its towers as an almanac.
 //! - [`simulator_source`]: [`SimulatorSource`] (one scenario vehicle) and its [`TruthLog`].
 //! - [`signal_source`]: [`SignalSource`], the same vehicle at the signal level: synthesised
-//!   baseband through the cdma2000 receiver.
-//! - [`config`]: [`AgentConfig`] with its defaults.
+//!   baseband through the cdma2000 or the LTE receiver.
+//! - [`live_source`]: [`LiveSource`], the cdma2000 or LTE receiver on live IQ blocks from a
+//!   `cellnav-frontend` on the same host (iceoryx2), with the front end's health.
+//! - [`config`]: [`AgentConfig`] with its defaults; [`config::choose_source`].
 //! - [`pacing`]: [`pacing::Pacer`], wall-clock deadlines for source times.
 //! - [`announce`]: the periodic announcement and its queryable.
 //! - `outputs`: the publishers and the messages of one epoch.
@@ -53,6 +55,7 @@
 pub mod announce;
 pub mod config;
 pub mod ins_source;
+pub mod live_source;
 mod outputs;
 pub mod pacing;
 pub mod serve;
@@ -62,7 +65,11 @@ pub mod source;
 
 pub use config::AgentConfig;
 pub use ins_source::{InsScenarioSource, ins_almanac};
-pub use serve::{AgentProgress, AgentReport, StopReason, serve, serve_on};
+pub use live_source::{LiveConfig, LiveSource, LiveSystem};
+pub use serve::{
+    AgentProgress, AgentReport, SourceHealth, StopReason, serve, serve_on, serve_on_with_health,
+    serve_with_health,
+};
 pub use signal_source::SignalSource;
 pub use simulator_source::{SimulatorSource, TruthLog, almanac};
 pub use source::{AgentEpoch, GnssState, MeasurementSource};

@@ -1,21 +1,26 @@
 //! [`SignalSource`]: one vehicle of a scenario at the signal level. Its baseband IQ is
 //! synthesised block by block ([`cellnav_sim::signal`]), run through the matching receiver
-//! (the cdma2000 receiver of chapter Section 5.2), and the receiver's pseudoranges become
-//! [`AgentEpoch`]s at the scenario's measurement rate.
+//! (the cdma2000 receiver of chapter Section 5.2, or the LTE receiver of Section 6.2 on every
+//! LTE carrier), and the receiver's pseudoranges become [`AgentEpoch`]s at the scenario's
+//! measurement rate. [`SignalSource::new`] takes CDMA when the scenario has a CDMA BTS, else
+//! LTE when it has an LTE eNodeB.
 //!
 //! Mapping (receiver -> wire):
-//! - transmitter: the channel's decoded PILOT_PN and the carrier give
-//!   `TransmitterId::cdma(carrier_hz, pn_offset)` with `site` = the scenario's site id, as
+//! - transmitter: the channel's decoded PILOT_PN (CDMA) or physical cell identity (LTE) and
+//!   the carrier give `TransmitterId::cdma(carrier_hz, pn_offset)` or
+//!   `TransmitterId::lte(carrier_hz, pci)` with `site` = the scenario's site id, as
 //!   [`crate::SimulatorSource`] names them;
 //! - epoch times: those of the measurement-level simulator (`t_k = k / measurement_rate_hz`).
-//!   The receiver measures at code-period boundaries (every 26.67 ms); each epoch takes the
-//!   measurement nearest `t_k` (at most half a period away) and carries it to `t_k` with the
-//!   channel's Doppler, `rho(t_k) = rho(t_p) - lambda f_D (t_k - t_p)` (the error is
-//!   `rho'' dt^2 / 2`, below 1 mm at 13 ms);
+//!   The receiver measures at its own instants (CDMA: code-period boundaries, every 26.67 ms;
+//!   LTE: 10 ms boundaries, [`lte`]); each epoch takes the measurement nearest `t_k` (at most
+//!   half an interval away) and carries it to `t_k` with the channel's Doppler,
+//!   `rho(t_k) = rho(t_p) - lambda f_D (t_k - t_p)` (the error is `rho'' dt^2 / 2`, below
+//!   1 mm at 13 ms);
 //! - pseudorange: unwrapped relative to the channel locked longest into `(-P/2, P/2]`
-//!   ([`unwrap`]); sigma: the receiver's chapter eq. (17) value at its C/N0 estimate; C/N0,
-//!   Doppler and lock time: the receiver's; no carrier phase (the receiver's has an arbitrary
-//!   start per channel);
+//!   ([`unwrap`]; `P` one code period, or one LTE frame); sigma: the receiver's chapter
+//!   eq. (17) (CDMA) or eq. (41) (LTE) value at its C/N0 estimate; C/N0, Doppler and lock
+//!   time: the receiver's; no carrier phase (the receiver's has an arbitrary start per
+//!   channel);
 //! - GNSS fix: GNSS is not signal-simulated. The fixes, the role, the systems' truth and the
 //!   known height come from a [`SimulatorSource`] of the same scenario and vehicle, stepped
 //!   alongside (same seed, same epoch times), whose pseudoranges are discarded.
@@ -35,9 +40,11 @@
 //!
 //! # Layout
 //! - [`cdma`]: synthesis and receiver of the cdma2000 pilot, PN identification.
+//! - [`lte`]: synthesis and receiver of every LTE carrier, SIB1/SIB4, fix groups.
 //! - [`unwrap`]: the period ambiguity.
 
 pub mod cdma;
+pub mod lte;
 pub mod unwrap;
 
 use std::collections::VecDeque;
@@ -51,6 +58,7 @@ use crate::simulator_source::{SimulatorSource, TruthLog};
 use crate::source::{AgentEpoch, MeasurementSource};
 
 pub use cdma::CdmaFrontend;
+pub use lte::{LteFrontend, LteOptions, NeighbourList};
 pub use unwrap::Unwrapper;
 
 /// One channel's pseudorange at a receiver measurement instant.
@@ -89,8 +97,14 @@ pub trait Frontend: Send + std::fmt::Debug {
     fn period_m(&self) -> f64;
     /// Interval between measurement instants (s).
     fn measurement_interval_s(&self) -> f64;
-    /// Carrier (Hz).
+    /// Carrier (Hz); of the first carrier when there are several.
     fn carrier_hz(&self) -> f64;
+    /// Carrier wavelength `c / f_c` of the transmitter with code `code` (m), for the Doppler
+    /// carry. Default: that of [`Frontend::carrier_hz`].
+    fn wavelength_m(&self, code: u16) -> f64 {
+        let _ = code;
+        SPEED_OF_LIGHT_M_S / self.carrier_hz()
+    }
     /// System.
     fn system(&self) -> System;
     /// The wire identity of the transmitter with code `code`.
@@ -118,18 +132,24 @@ impl SignalSource {
         Self::with_frontend(scenario, vehicle, Box::new(frontend))
     }
 
-    /// The vehicle `vehicle` of `scenario` through the receiver of its first system
-    /// (CDMA when the scenario has a CDMA BTS).
+    /// The vehicle `vehicle` of `scenario` through the LTE receivers (one per LTE carrier,
+    /// default [`LteOptions`]).
+    pub fn lte(scenario: &Scenario, vehicle: &str) -> anyhow::Result<Self> {
+        let frontend = LteFrontend::new(scenario, vehicle)?;
+        Self::with_frontend(scenario, vehicle, Box::new(frontend))
+    }
+
+    /// The vehicle `vehicle` of `scenario` through the receiver of its system: CDMA when the
+    /// scenario has a CDMA BTS, else LTE when it has an LTE eNodeB.
     pub fn new(scenario: &Scenario, vehicle: &str) -> anyhow::Result<Self> {
-        if scenario
-            .bts
-            .iter()
-            .any(|b| b.system == cellnav_sim::System::Cdma)
-        {
+        let has = |s: cellnav_sim::System| scenario.bts.iter().any(|b| b.system == s);
+        if has(cellnav_sim::System::Cdma) {
             Self::cdma(scenario, vehicle)
+        } else if has(cellnav_sim::System::Lte) {
+            Self::lte(scenario, vehicle)
         } else {
             anyhow::bail!(
-                "scenario {:?}: the signal-level source needs a cdma transmitter (LTE is not wired yet)",
+                "scenario {:?}: the signal-level source needs a cdma or lte transmitter",
                 scenario.name
             )
         }
@@ -206,7 +226,6 @@ impl SignalSource {
         let Some(group) = self.nearest(t_s).cloned() else {
             return Vec::new();
         };
-        let lambda_m = SPEED_OF_LIGHT_M_S / self.frontend.carrier_hz();
         let dt_s = t_s - group.t_s;
         let fixes: Vec<(&TransmitterId, &ChannelFix)> = group
             .fixes
@@ -215,7 +234,9 @@ impl SignalSource {
             .collect();
         let mut raw: Vec<f64> = fixes
             .iter()
-            .map(|(_, f)| f.pseudorange_m - lambda_m * f.doppler_hz * dt_s)
+            .map(|(_, f)| {
+                f.pseudorange_m - self.frontend.wavelength_m(f.code) * f.doppler_hz * dt_s
+            })
             .collect();
         let reference = fixes
             .iter()

@@ -276,12 +276,17 @@ fn cdma_5_4_2_epochs_match_the_truth_and_the_offset_cancels() {
     assert!(solved >= 10, "{solved} epochs solved");
 }
 
-/// The source needs a CDMA transmitter (the LTE front end is not wired): an error naming the
-/// scenario, not a panic.
+/// The CDMA front end needs a CDMA transmitter: on an LTE-only scenario (which
+/// `SignalSource::new` gives the LTE front end, `tests/signal_source_lte.rs`) it is an error
+/// naming the file and what is missing, not a panic.
 #[test]
-fn an_lte_only_scenario_is_refused_by_name() {
+fn an_lte_only_scenario_is_refused_by_the_cdma_front_end() {
     let text = include_str!("../../../scenarios/lte_ground_6_4_2.toml");
     let s = Scenario::from_toml_str(text, "lte_ground_6_4_2.toml").expect("scenario");
-    let e = SignalSource::new(&s, "navigator").expect_err("no cdma BTS");
-    assert!(e.to_string().contains(&s.name), "{e}");
+    let e = SignalSource::cdma(&s, "car").expect_err("no cdma BTS");
+    let e = format!("{e:#}");
+    assert!(
+        e.contains("lte_ground_6_4_2.toml") && e.contains("no cdma transmitter"),
+        "{e}"
+    );
 }

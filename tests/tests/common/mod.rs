@@ -80,3 +80,167 @@ pub async fn wait_http(port: u16, path: &str, healthy: bool, deadline: Duration)
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
 }
+
+/// A signal-level fleet run to its end (see [`run_signal_fleet`]).
+pub struct SignalFleet {
+    /// The navigator and the mapper, still running (killed on drop).
+    pub procs: Procs,
+    /// Logs, almanac and database.
+    pub tmp: PathBuf,
+    /// The scenario run.
+    pub scenario: cellnav_sim::Scenario,
+    /// Navigator HTTP port on loopback.
+    pub navigator_http: u16,
+    /// Mapper HTTP port on loopback.
+    pub mapper_http: u16,
+    /// Wall time of the agents (s).
+    pub agents_wall_s: f64,
+}
+
+/// Starts the navigator (Zenoh router), the mapper (SQLite, almanac from `cellnav almanac`)
+/// and one `cellnav-agent --signal-level --speed=1` per vehicle of the scenario at `rel`
+/// (relative to the workspace root), as processes on loopback, and waits until every agent has
+/// ended successfully (within `deadline_s`). `None` when the binaries are not built.
+pub async fn run_signal_fleet(rel: &str, deadline_s: u64) -> Option<SignalFleet> {
+    let bins: Vec<Option<PathBuf>> = [
+        "cellnav",
+        "cellnav-mapper",
+        "cellnav-navigator",
+        "cellnav-agent",
+    ]
+    .iter()
+    .map(|b| binary(b))
+    .collect();
+    let [
+        Some(cli),
+        Some(mapper_bin),
+        Some(navigator_bin),
+        Some(agent_bin),
+    ] = <[Option<PathBuf>; 4]>::try_from(bins).expect("four")
+    else {
+        return None;
+    };
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let fleet_name = format!("sig-{}-{nanos}", std::process::id());
+    let tmp = std::env::temp_dir().join(format!("cellnav-{fleet_name}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let scenario_path = root().join(rel);
+    let text = std::fs::read_to_string(&scenario_path).expect("scenario");
+    let scenario = cellnav_sim::Scenario::from_toml_str(&text, rel).expect("valid");
+    let almanac = tmp.join("almanac.json");
+    let status = Command::new(&cli)
+        .args([
+            "almanac",
+            scenario_path.to_str().expect("utf-8"),
+            "--out",
+            almanac.to_str().expect("utf-8"),
+        ])
+        .status()
+        .expect("cellnav almanac");
+    assert!(status.success());
+    let (zenoh, mapper_http, navigator_http) = (free_port(), free_port(), free_port());
+    let origin = [
+        format!("--origin-lat-deg={}", scenario.origin.lat_deg),
+        format!("--origin-lon-deg={}", scenario.origin.lon_deg),
+        format!("--origin-height-m={}", scenario.origin.height_m),
+    ];
+    let nav_clock = scenario
+        .vehicles
+        .iter()
+        .find(|v| v.role == cellnav_sim::Role::Navigator)
+        .and_then(|v| v.clock.model().ok())
+        .expect("navigator clock");
+    let mut procs = Procs::default();
+    let mut args: Vec<String> = vec![
+        format!("--fleet={fleet_name}"),
+        format!("--http-listen=127.0.0.1:{navigator_http}"),
+        "--zenoh-mode=router".into(),
+        format!("--zenoh-listen=tcp/127.0.0.1:{zenoh}"),
+        format!("--receiver-h0={}", nav_clock.h0),
+        format!("--receiver-h-minus2={}", nav_clock.h_minus2),
+    ];
+    args.extend(origin.iter().cloned());
+    procs.start("navigator", &navigator_bin, &args, &tmp);
+    wait_http(
+        navigator_http,
+        "/openapi.json",
+        false,
+        Duration::from_secs(60),
+    )
+    .await;
+    let db = tmp.join("mapper.sqlite");
+    let mut args: Vec<String> = vec![
+        format!("--fleet={fleet_name}"),
+        format!("--http-listen=127.0.0.1:{mapper_http}"),
+        format!("--database-url=sqlite://{}?mode=rwc", db.display()),
+        format!("--almanac={}", almanac.display()),
+        "--zenoh-mode=client".into(),
+        format!("--zenoh-connect=tcp/127.0.0.1:{zenoh}"),
+        "--publish-min-interval-ms=5".into(),
+    ];
+    args.extend(origin.iter().cloned());
+    procs.start("mapper", &mapper_bin, &args, &tmp);
+    wait_http(mapper_http, "/healthz", true, Duration::from_secs(60)).await;
+
+    let started = Instant::now();
+    let mut agents = Vec::new();
+    for v in &scenario.vehicles {
+        let args: Vec<String> = vec![
+            format!("--scenario={}", scenario_path.display()),
+            format!("--vehicle={}", v.id),
+            format!("--fleet={fleet_name}"),
+            "--mode=client".into(),
+            format!("--connect=tcp/127.0.0.1:{zenoh}"),
+            "--signal-level".into(),
+            // Real time, so that the agents publish each epoch at the same wall time and the
+            // navigator sees the mapper's clocks of the same epoch (`signal_fleet.rs`).
+            "--speed=1".into(),
+        ];
+        agents.push(spawn(&format!("agent-{}", v.id), &agent_bin, &args, &tmp));
+    }
+    let end = Instant::now() + Duration::from_secs(deadline_s);
+    let kill = |agents: &mut Vec<Child>| {
+        for a in agents.iter_mut() {
+            let _ = a.kill();
+            let _ = a.wait();
+        }
+    };
+    while !agents.is_empty() {
+        let mut i = 0;
+        while i < agents.len() {
+            match agents[i].try_wait().expect("agent status") {
+                Some(status) if status.success() => {
+                    // Reaped by try_wait; wait returns its status at once.
+                    let _ = agents.remove(i).wait();
+                }
+                Some(_) => {
+                    kill(&mut agents);
+                    panic!("an agent failed; logs in {}", tmp.display());
+                }
+                None => i += 1,
+            }
+        }
+        if agents.is_empty() {
+            break;
+        }
+        if Instant::now() >= end {
+            kill(&mut agents);
+            panic!(
+                "agents did not finish within {deadline_s} s; logs in {}",
+                tmp.display()
+            );
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+    Some(SignalFleet {
+        procs,
+        tmp,
+        scenario,
+        navigator_http,
+        mapper_http,
+        agents_wall_s: started.elapsed().as_secs_f64(),
+    })
+}
