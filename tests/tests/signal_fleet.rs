@@ -41,11 +41,6 @@ const MAX_CLOCK_RMSE_M: f64 = 4.0;
 /// Wall-clock limit for the agents (s): the receivers run at about real time each.
 const AGENT_DEADLINE_S: u64 = 240;
 
-// Known defect, reported in the issue note: the signal-level WNLS RMSE is 1.80 m against the
-// measurement level's 1.03 m (1.74x > 1.5x); the cdma DLL's pseudorange error on the static
-// mapper is 0.60 m rms against eq. (17)'s 0.32 m and wanders over ~10 s. The check is kept as
-// it is and run with `-- --ignored` until the DLL is fixed.
-#[ignore = "known defect: signal-level RMSE 1.74x the measurement level (target 1.5x); see the comment"]
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signal_level_5_4_2_through_the_services_matches_the_measurement_level() {
     let bins: Vec<Option<PathBuf>> = [

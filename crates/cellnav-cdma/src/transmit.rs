@@ -6,9 +6,9 @@
 //! (Walsh 32, one symbol per 256 chips) and Paging (Walsh 1..=7, one symbol per 64 chips)
 //! channels, each `sqrt(power fraction) (1 - 2 (w XOR d))`, QPSK spread by the I and Q short
 //! codes (the same data on I and Q, chapter Figure 4), and shaped by the Table 3 FIR
-//! (`cellnav_dsp::pulse_shape`, interpolated linearly between its `T_c/4` taps, group delay
-//! removed, scaled so a white chip stream has unit average power). Channel symbols are indexed from chip 0 of the
-//! BTS's own code period and repeat cyclically.
+//! (`cellnav_dsp::pulse_shape::cdma_pulse`: the taps as a band-limited continuous pulse,
+//! group delay removed, scaled so a white chip stream has unit average power). Channel
+//! symbols are indexed from chip 0 of the BTS's own code period and repeat cyclically.
 //!
 //! The received sample `m` (time `t_m = m / f_s`) follows chapter eq. (5):
 //! `r[m] = sqrt(C / 2) [c'_I(u) - j c'_Q(u)] e^{j theta(t_m)}` with code time
@@ -17,7 +17,7 @@
 
 use num_complex::Complex;
 
-use cellnav_dsp::pulse_shape::{CDMA_FIR_SAMPLES_PER_CHIP, CDMA_FIR_TAPS, cdma_pulse_shape_fir};
+use cellnav_dsp::pulse_shape::{CDMA_PULSE_HALF_WIDTH_CHIPS, cdma_pulse};
 
 use crate::error::{CdmaError, invalid};
 use crate::paging_channel::PAGING_CHIPS_PER_SYMBOL;
@@ -61,45 +61,45 @@ pub struct ReceivedTiming {
     pub power: f64,
 }
 
-/// The shaped pulse `p(v)`, `v` in chips around its centre, unit-energy normalised.
+/// Table steps per chip of [`Pulse`] (read linearly between steps: the error of a chord
+/// over 1/1024 chip is about 2e-6 of the peak).
+const PULSE_TABLE_STEPS_PER_CHIP: f64 = 1024.0;
+
+/// The shaped pulse `p(v)` (`cellnav_dsp::pulse_shape::cdma_pulse`: band-limited, unit
+/// average power), `v` in chips around its centre, tabulated finely for speed.
 #[derive(Debug, Clone)]
 pub(crate) struct Pulse {
-    taps: Vec<f64>,
+    table: Vec<f64>,
     pub(crate) half_width_chips: f64,
 }
 
 impl Pulse {
-    pub(crate) fn new() -> Self {
-        let h = cdma_pulse_shape_fir();
-        let mut pulse = Self {
-            taps: h.to_vec(),
-            half_width_chips: (CDMA_FIR_TAPS - 1) as f64 / 2.0 / CDMA_FIR_SAMPLES_PER_CHIP as f64,
-        };
-        // Average power of a shaped white +-1 chip stream: mean over the chip phase v of
-        // sum_n p(v - n)^2 (64 phases), so the interpolated pulse has unit average power.
-        let reach = pulse.half_width_chips.ceil() as i64 + 1;
-        let power: f64 = (0..64)
-            .map(|i| {
-                let v = f64::from(i) / 64.0;
-                (-reach..=reach)
-                    .map(|n| pulse.at(v - n as f64).powi(2))
-                    .sum::<f64>()
-            })
-            .sum::<f64>()
-            / 64.0;
-        let scale = 1.0 / power.sqrt();
-        pulse.taps.iter_mut().for_each(|t| *t *= scale);
-        pulse
+    fn new() -> Self {
+        let hw = CDMA_PULSE_HALF_WIDTH_CHIPS;
+        let n = (2.0 * hw * PULSE_TABLE_STEPS_PER_CHIP).ceil() as usize + 2;
+        let table = (0..n)
+            .map(|i| cdma_pulse(i as f64 / PULSE_TABLE_STEPS_PER_CHIP - hw))
+            .collect();
+        Self {
+            table,
+            half_width_chips: hw,
+        }
+    }
+
+    /// The one table of the process (built on first use).
+    pub(crate) fn shared() -> &'static Self {
+        static PULSE: std::sync::OnceLock<Pulse> = std::sync::OnceLock::new();
+        PULSE.get_or_init(Self::new)
     }
 
     pub(crate) fn at(&self, v: f64) -> f64 {
-        let x = (v + self.half_width_chips) * CDMA_FIR_SAMPLES_PER_CHIP as f64;
-        if !(0.0..=(CDMA_FIR_TAPS - 1) as f64).contains(&x) {
+        let x = (v + self.half_width_chips) * PULSE_TABLE_STEPS_PER_CHIP;
+        if !(0.0..=(self.table.len() - 2) as f64).contains(&x) {
             return 0.0;
         }
-        let k = (x.floor() as usize).min(CDMA_FIR_TAPS - 2);
+        let k = x.floor() as usize;
         let f = x - k as f64;
-        self.taps[k] * (1.0 - f) + self.taps[k + 1] * f
+        self.table[k] * (1.0 - f) + self.table[k + 1] * f
     }
 }
 
@@ -175,7 +175,7 @@ pub fn synthesize(
         check_fraction("paging_fraction", link.paging_fraction)?,
     ];
     let pn_delay = pn_offset_chips(link.pn_offset)? as i64;
-    let pulse = Pulse::new();
+    let pulse = Pulse::shared();
     let amp = (timing.power / 2.0).sqrt();
     let chips_per_sample = CHIP_RATE_HZ * (1.0 + timing.code_doppler_ratio) / fs;
     let u0 = -timing.code_delay_chips;

@@ -6,8 +6,10 @@
 //! The signal: one BTS's pilot at 2 samples per chip, a fixed fractional code delay and zero
 //! Doppler (so the noise-free period repeats and is synthesised once), fresh complex white
 //! Gaussian noise for every period at the stated C/N0 (chapter Section 5.1.6). The loops start
-//! from an acquisition-like estimate (0.3 chip, 2 Hz off) and run `5 / (4 B T)` periods before
-//! errors are collected.
+//! from an acquisition-like estimate (0.3 chip, 2 Hz off) and run `12 / (4 B T)` periods (twelve
+//! time constants of the first-order loop) before errors are collected: after five, the
+//! 0.3-chip start still leaves a 0.5 m transient, which at B = 0.05 Hz and 60 dB-Hz (eq. (17):
+//! 3 cm) doubled the measured spread.
 //!
 //! Sample size: the DLL errors are AR(1) with `rho = 1 - 4 B T_sub` (chapter eq. (11)), so `N`
 //! updates give `N_eff = N (1 - rho) / (1 + rho)` independent samples and the sample standard
@@ -24,6 +26,7 @@ use num_complex::Complex;
 use rand_chacha::ChaCha8Rng;
 use rand_core::{Rng, SeedableRng};
 
+/// Samples per chip of the standard-deviation checks.
 const SPC: usize = 2;
 const PN: u16 = 37;
 /// Code delay beyond the PN offset (chips): a fractional value, away from the sample grid.
@@ -66,10 +69,10 @@ impl Normals {
 }
 
 /// Pseudorange errors (m) after warm-up, and the last C/N0 estimate.
-fn run(b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>, f64) {
+fn run(spc: usize, b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>, f64) {
     let code = ShortCode::new();
-    let fs = CHIP_RATE_HZ * SPC as f64;
-    let n = SHORT_CODE_LENGTH * SPC;
+    let fs = CHIP_RATE_HZ * spc as f64;
+    let n = SHORT_CODE_LENGTH * spc;
     let link = ForwardLink {
         pn_offset: PN,
         pilot_fraction: 1.0,
@@ -90,7 +93,7 @@ fn run(b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>, f64) {
     let clean = synthesize(&code, &link, &timing, n).expect("pilot");
     let sigma = (fs / 10f64.powf(cn0_db / 10.0) / 2.0).sqrt() as f32;
     let cfg = TrackingConfig {
-        samples_per_chip: SPC,
+        samples_per_chip: spc,
         dll_bandwidth_hz: b,
         early_late_spacing_chips: T_EML,
         ..Default::default()
@@ -98,7 +101,7 @@ fn run(b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>, f64) {
     let start = 64.0 * f64::from(PN) + TAU0 + 0.3;
     let mut trk = Tracker::new(&code, cfg, PN, start, 2.0).expect("tracker");
     let t_sub = n as f64 / fs;
-    let warmup = (5.0 / (4.0 * b * t_sub)).ceil() as usize;
+    let warmup = (12.0 / (4.0 * b * t_sub)).ceil() as usize;
     let mut rng = Normals(ChaCha8Rng::seed_from_u64(seed));
     let mut x = clean.clone();
     let true_m = SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ * TAU0;
@@ -123,21 +126,21 @@ fn run(b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>, f64) {
 }
 
 /// Runs the points of `b`; returns per point `(C/N0, mean m, std m, eq. (17) m)`.
-fn measure(b: f64, cn0s: &[f64], seed: u64) -> Vec<(f64, f64, f64, f64)> {
+fn measure(spc: usize, b: f64, cn0s: &[f64], seed: u64) -> Vec<(f64, f64, f64, f64)> {
     let t_sub = SHORT_CODE_LENGTH as f64 / CHIP_RATE_HZ;
     let rho = 1.0 - 4.0 * b * t_sub;
     let updates = (n_eff() * (1.0 + rho) / (1.0 - rho)).ceil() as usize;
     cn0s.iter()
         .enumerate()
         .map(|(i, &cn0)| {
-            let (errs, cn0_est) = run(b, cn0, updates, seed + i as u64);
+            let (errs, cn0_est) = run(spc, b, cn0, updates, seed + i as u64);
             let n = errs.len() as f64;
             let mean = errs.iter().sum::<f64>() / n;
             let std = (errs.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
             let expected =
                 eq17_var_chips2(b, T_EML, cn0).sqrt() * SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ;
             eprintln!(
-                "B_n,DLL {b} Hz, C/N0 {cn0} dB-Hz (estimated {cn0_est:.1}), {updates} updates: \
+                "{spc} samples/chip, B_n,DLL {b} Hz, C/N0 {cn0} dB-Hz (estimated {cn0_est:.1}), {updates} updates: \
                  pseudorange error mean {mean:+.3} m, std {std:.3} m, eq. (17) {expected:.3} m, \
                  ratio {:.3}",
                 std / expected
@@ -149,7 +152,7 @@ fn measure(b: f64, cn0s: &[f64], seed: u64) -> Vec<(f64, f64, f64, f64)> {
 
 /// The issue's check: the standard deviation within +-15 % of eq. (17).
 fn check_std(b: f64, cn0s: &[f64], seed: u64) {
-    let failures: Vec<String> = measure(b, cn0s, seed)
+    let failures: Vec<String> = measure(SPC, b, cn0s, seed)
         .into_iter()
         .filter(|&(_, _, std, expected)| (std / expected - 1.0).abs() > TOLERANCE)
         .map(|(cn0, _, std, expected)| {
@@ -173,12 +176,14 @@ fn dll_std_matches_eq_17_at_five_hundredths_of_a_hertz() {
 
 /// Zero-mean tracking error (chapter Section 5.3.2 assumes `E{Delta t} = 0`): the mean within
 /// four standard errors of the AR(1) mean, `sigma / sqrt(N_eff)`.
+///
+/// Noise-free, the loop settles 3-4 mm from the truth at 2 samples per chip and within 0.5 mm
+/// at 4, depending on the fractional delay (what remains of the Table 3 filter's stopband
+/// aliasing). With the triangle-interpolated pulse used before the mean was +0.66 m, with an
+/// 8-lobe Lanczos pulse +0.06 m (`cellnav_dsp::pulse_shape::cdma_pulse`).
 #[test]
-#[ignore = "measured: a +0.66 m bias (0.0027 chip) at every C/N0 at 2 samples per chip and a \
-            12.3-chip delay, 4-20x the bound; the probable cause of the signal-level fleet's \
-            excess error (issue 4 note)"]
 fn dll_is_unbiased() {
-    let failures: Vec<String> = measure(0.5, &[45.0, 60.0], 37)
+    let failures: Vec<String> = measure(SPC, 0.5, &[45.0, 60.0], 37)
         .into_iter()
         .filter(|&(_, mean, _, expected)| mean.abs() > 4.0 * expected / n_eff().sqrt())
         .map(|(cn0, mean, _, _)| format!("C/N0 {cn0}: bias {mean:+.3} m"))

@@ -3,7 +3,8 @@
 //! of Opportunity", Sections 5 and 6). Pure: sample buffers in, sample buffers out.
 //!
 //! # Layout
-//! - [`pulse_shape`]: the cdma2000 baseband FIR of chapter Table 3 and the autocorrelation
+//! - [`pulse_shape`]: the cdma2000 baseband FIR of chapter Table 3, its band-limited continuous
+//!   pulse and the autocorrelation
 //!   `R_c(tau)` of the pulse-shaped short code, with its derivative.
 //! - [`crc`]: MSB-first CRCs over bit slices: CRC-30 of IS-95 sync/paging messages, CRC-8/16/
 //!   24A/24B of TS 36.212 §5.1.1.

@@ -53,6 +53,99 @@ pub fn cdma_pulse_shape_fir() -> [f64; CDMA_FIR_TAPS] {
     h
 }
 
+/// Half length, in taps, of the interpolation kernel that turns the tabulated taps into a
+/// continuous pulse.
+pub const CDMA_PULSE_KERNEL_HALF_TAPS: usize = 6;
+
+/// Kaiser window parameter `beta` of the interpolation kernel.
+pub const CDMA_PULSE_KAISER_BETA: f64 = 10.0;
+
+/// Half width of the continuous pulse [`cdma_pulse`], chips: the taps span `+-47/8` chips
+/// around the centre and the kernel reaches `CDMA_PULSE_KERNEL_HALF_TAPS / 4` chips beyond.
+pub const CDMA_PULSE_HALF_WIDTH_CHIPS: f64 = (CDMA_FIR_TAPS - 1) as f64
+    / (2 * CDMA_FIR_SAMPLES_PER_CHIP) as f64
+    + CDMA_PULSE_KERNEL_HALF_TAPS as f64 / CDMA_FIR_SAMPLES_PER_CHIP as f64;
+
+/// The modified Bessel function `I0(x)` by its power series (converges fast for `x <= 20`).
+fn bessel_i0(x: f64) -> f64 {
+    let q = x * x / 4.0;
+    let (mut term, mut sum) = (1.0, 1.0);
+    for k in 1..60 {
+        term *= q / f64::from(k * k);
+        sum += term;
+        if term < 1e-17 * sum {
+            break;
+        }
+    }
+    sum
+}
+
+/// The interpolation kernel, `x` in taps: `sinc(x)` (cut off at half the tap rate, two chip
+/// rates) under a Kaiser window of half length `a` = [`CDMA_PULSE_KERNEL_HALF_TAPS`]. It is 1
+/// at 0 and 0 at the other integers, so the pulse passes through every tap.
+fn kernel(x: f64) -> f64 {
+    let a = CDMA_PULSE_KERNEL_HALF_TAPS as f64;
+    if x.abs() >= a {
+        return 0.0;
+    }
+    let window = bessel_i0(CDMA_PULSE_KAISER_BETA * (1.0 - (x / a).powi(2)).sqrt())
+        / bessel_i0(CDMA_PULSE_KAISER_BETA);
+    if x == 0.0 {
+        return window;
+    }
+    let px = std::f64::consts::PI * x;
+    px.sin() / px * window
+}
+
+/// The Table 3 taps as a continuous, band-limited pulse, unnormalised: the taps (spaced
+/// `T_c / 4`, centred on `v = 0`) interpolated with [`kernel`].
+fn cdma_pulse_raw(v_chips: f64) -> f64 {
+    if !v_chips.is_finite() || v_chips.abs() > CDMA_PULSE_HALF_WIDTH_CHIPS {
+        return 0.0;
+    }
+    let h = cdma_pulse_shape_fir();
+    let x = v_chips * CDMA_FIR_SAMPLES_PER_CHIP as f64 + (CDMA_FIR_TAPS - 1) as f64 / 2.0;
+    let a = CDMA_PULSE_KERNEL_HALF_TAPS as i64;
+    let k = x.floor() as i64;
+    ((k - a + 1)..=(k + a))
+        .filter(|m| (0..CDMA_FIR_TAPS as i64).contains(m))
+        .map(|m| h[m as usize] * kernel(x - m as f64))
+        .sum()
+}
+
+/// The continuous cdma2000 baseband pulse `p(v)`, `v` in chips from its centre (group delay
+/// removed), scaled so that a white +-1 chip stream shaped by it has unit average power.
+///
+/// Chapter Table 3 gives the filter only at `T_c / 4`; a transmitter's DAC and analogue
+/// filters make the waveform between those instants band-limited. What a sampled receiver
+/// needs from the continuous pulse is that the images of its passband (within 0.75 chip rate
+/// of multiples of the 4-per-chip tap rate) are gone: otherwise the sampled correlation
+/// depends on where the samples fall and a sampled early-minus-late discriminator is biased.
+/// Reading the taps linearly between grid points (a triangle kernel) biased it by 0.0027 chip
+/// (0.66 m); an 8-lobe Lanczos kernel by 0.00023 chip; the Kaiser-windowed sinc used here
+/// (half length 6 taps, `beta` = 10, stopband from 3.25 chip rates) by less than 1e-5 chip at 4
+/// samples per chip (test below). The pulse passes through every tap and reaches
+/// [`CDMA_PULSE_HALF_WIDTH_CHIPS`] chips on either side.
+pub fn cdma_pulse(v_chips: f64) -> f64 {
+    static SCALE: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    let scale = *SCALE.get_or_init(|| {
+        // Mean over the chip phase of sum_n p(v - n)^2.
+        let phases = 64;
+        let reach = CDMA_PULSE_HALF_WIDTH_CHIPS.ceil() as i64 + 1;
+        let power = (0..phases)
+            .map(|i| {
+                let v = f64::from(i) / f64::from(phases);
+                (-reach..=reach)
+                    .map(|n| cdma_pulse_raw(v - n as f64).powi(2))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / f64::from(phases);
+        1.0 / power.sqrt()
+    });
+    scale * cdma_pulse_raw(v_chips)
+}
+
 /// Normalised autocorrelation `R_c(tau)` of the pulse-shaped cdma2000 short code, with `tau` in
 /// chips. `R_c(0) = 1`; `R_c(tau) = 0` beyond the filter's support (`|tau| > 47/4` chips).
 #[derive(Debug, Clone)]
@@ -166,6 +259,62 @@ mod tests {
             let fd = (r.value(tau + d) - r.value(tau - d)) / (2.0 * d);
             assert!((r.derivative_per_chip(tau) - fd).abs() < 1e-6, "tau {tau}");
             assert!(r.derivative_per_chip(tau) < 0.0);
+        }
+    }
+
+    #[test]
+    fn continuous_pulse_passes_through_the_taps_is_symmetric_and_has_unit_power() {
+        assert!((bessel_i0(1.0) - 1.266_065_877_752_008_4).abs() < 1e-14);
+        let h = cdma_pulse_shape_fir();
+        let scale = cdma_pulse(0.125) / h[24];
+        for (m, &hm) in h.iter().enumerate() {
+            let v = (m as f64 - 23.5) / 4.0;
+            assert!((cdma_pulse(v) - scale * hm).abs() < 1e-12, "tap {m}");
+            assert!((cdma_pulse(v) - cdma_pulse(-v)).abs() < 1e-12);
+        }
+        for &v in &[0.01, 0.3, 1.77, 5.0, 7.0] {
+            assert!((cdma_pulse(v) - cdma_pulse(-v)).abs() < 1e-12, "{v}");
+        }
+        assert_eq!(cdma_pulse(CDMA_PULSE_HALF_WIDTH_CHIPS + 1e-9), 0.0);
+        assert_eq!(cdma_pulse(f64::NAN), 0.0);
+        assert!((CDMA_PULSE_HALF_WIDTH_CHIPS - 7.375).abs() < 1e-15);
+        // Unit average power of shaped white chips at phases other than the ones used to scale.
+        let power = (0..37)
+            .map(|i| {
+                let v = (f64::from(i) + 0.3) / 37.0;
+                (-9..=9)
+                    .map(|n| cdma_pulse(v - f64::from(n)).powi(2))
+                    .sum::<f64>()
+            })
+            .sum::<f64>()
+            / 37.0;
+        assert!((power - 1.0).abs() < 1e-3, "{power}");
+    }
+
+    /// The point of the interpolation: the sampled correlation of the pulse with itself does
+    /// not depend on where the samples fall. For an isolated pulse sampled at 4 per chip, the
+    /// delay at which a sampled early-minus-late discriminator (spacing 1.25 chips) crosses
+    /// zero, for several fractional sample phases: below 1e-5 chip (the 8-lobe Lanczos pulse
+    /// measures 2.3e-4 chip here, the triangle-interpolated one 2.7e-3).
+    #[test]
+    fn sampled_discriminator_of_the_continuous_pulse_is_unbiased() {
+        let (spc, half) = (4.0, 0.625);
+        let disc = |frac: f64, eps: f64| -> f64 {
+            (-40 * 4..40 * 4)
+                .map(|m| {
+                    let a = f64::from(m) / spc - frac;
+                    cdma_pulse(a - eps) * (cdma_pulse(a + half) - cdma_pulse(a - half))
+                })
+                .sum()
+        };
+        for &frac in &[0.05, 0.1, 0.2, 0.3, 0.45, 0.7] {
+            let d0 = disc(frac, 0.0);
+            let slope = (disc(frac, 1e-4) - d0) / 1e-4;
+            let zero = -d0 / slope;
+            assert!(
+                zero.abs() < 1e-5,
+                "fraction {frac}: zero crossing at {zero:e} chip"
+            );
         }
     }
 

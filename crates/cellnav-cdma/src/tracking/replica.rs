@@ -8,14 +8,14 @@
 //! `u` by at most 0.02 chip from a constant-rate line; the correlator uses the line through the
 //! period's midpoint, `u_m = m / spc - tau_eff` with `tau_eff = tau - N nu / (2 spc)`, so that
 //! for sample `m = spc k + r` the pulse weights depend only on the phase `r` and the fractional
-//! part of `tau_eff`: `spc` weight sets of about 12 taps, computed once per call.
+//! part of `tau_eff`: `spc` weight sets of 15 taps, computed once per call.
 //!
 //! Polyphase evaluation: with `x_r[k] = x[spc k + r]` and weights `w_r[j]` on chip
 //! `k + g_r + j` (`g_r` an integer lag),
 //! `Z = sum_m x[m] conj(q[m]) = sum_r sum_j w_r[j] A_r(g_r + j)`, where
 //! `A_r(g) = sum_k x_r[k] conj(c[k + g])` is the correlation of one sample phase with the bare
-//! chips at an integer lag. Prompt, early and late need the same few lags (about 15), so a
-//! period costs `spc x 15` sign-weighted dot products over the 32 768 chips: no multiplication
+//! chips at an integer lag. Prompt, early and late need the same few lags (about 18), so a
+//! period costs `spc x 18` sign-weighted dot products over the 32 768 chips: no multiplication
 //! by pulse weights per sample, and straight-line loops the compiler vectorises. The replica
 //! energy `sum |q|^2 = sum_r sum_{j, j'} w_r[j] w_r[j'] R(j' - j)` comes from the code's
 //! periodic autocorrelation `R`, computed once.
@@ -29,9 +29,9 @@ use crate::transmit::Pulse;
 #[cfg(test)]
 const PAD: usize = 16;
 
-/// Chips under the pulse for one sample: the Table 3 FIR spans 2 x 5.875 chips, so at most 12
-/// chips carry a non-zero weight.
-const WINDOW: usize = 12;
+/// Chips under the pulse for one sample: the band-limited Table 3 pulse spans 2 x 7.375 chips,
+/// so at most 15 chips carry a non-zero weight.
+const WINDOW: usize = 15;
 /// Most lags one shared pass evaluates (delays spread wider are evaluated separately).
 const MAX_LAGS: usize = 40;
 /// Chips per cache block of the lag sums.
@@ -53,7 +53,7 @@ pub(crate) struct Correlator {
     /// `R(d) = sum_n c[n] conj(c[n + d])` (circular) for `d` in `-(WINDOW - 1)..WINDOW`, at
     /// index `d + WINDOW - 1`.
     autocorr: Vec<Complex<f64>>,
-    pulse: Pulse,
+    pulse: &'static Pulse,
     samples_per_chip: usize,
     /// The wiped samples as planes: `re` of phase `r` at `[2 r L..]`, `im` at `[(2 r + 1) L..]`.
     planes: Vec<f32>,
@@ -100,7 +100,7 @@ impl Correlator {
             sign_i,
             sign_q,
             autocorr,
-            pulse: Pulse::new(),
+            pulse: Pulse::shared(),
             samples_per_chip,
             planes: vec![0.0; 2 * samples_per_chip * l],
             arch: pulp::Arch::new(),
@@ -281,7 +281,7 @@ impl Correlator {
         z / energy.max(f64::MIN_POSITIVE)
     }
 
-    /// The direct reference of [`Self::correlate_many`]: 12-tap sums per sample.
+    /// The direct reference of [`Self::correlate_many`]: 15-tap sums per sample.
     /// `sum x conj(q) / sum |q|^2` over one period `x` for the replica whose code delay at the
     /// first sample is `delay_chips` and whose code runs at `1 + code_doppler_ratio` times the
     /// chip rate.
@@ -358,7 +358,7 @@ fn dot(xr: &[f32], xi: &[f32], si: &[f32], sq: &[f32]) -> (f32, f32) {
 mod tests {
     use super::*;
 
-    /// The polyphase path equals the direct 12-tap sums (to f32 rounding) for several
+    /// The polyphase path equals the direct 15-tap sums (to f32 rounding) for several
     /// delays at once, across the code wrap, at 2 and 4 samples per chip; with the wipe-off
     /// folded in it equals wiping off first.
     #[test]

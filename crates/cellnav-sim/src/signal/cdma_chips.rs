@@ -8,9 +8,9 @@
 //! `c_I - j c_Q` (chapter eq. (5)). Channel symbols come from [`cellnav_cdma::broadcast`]
 //! (indexed from chip 0, repeating cyclically past their end).
 //!
-//! The pulse is the IS-95 transmit FIR of chapter Table 3 (`cellnav_dsp::pulse_shape`, taps
-//! every `T_c / 4`, read linearly between taps, zero group delay), scaled so a white chip
-//! stream has unit average power; it is tabulated at [`PULSE_PHASES`] fractional chip phases
+//! The pulse is the IS-95 transmit FIR of chapter Table 3 as a band-limited continuous pulse
+//! (`cellnav_dsp::pulse_shape::cdma_pulse`: taps every `T_c / 4` under a Kaiser-windowed sinc,
+//! zero group delay, unit average power for a white chip stream); it is tabulated at [`PULSE_PHASES`] fractional chip phases
 //! and each sample takes the nearest phase (at most `1 / 8192` chip, 3 cm, away).
 
 use cellnav_cdma::CdmaError;
@@ -19,17 +19,18 @@ use cellnav_cdma::paging_message::SystemParametersMessage;
 use cellnav_cdma::short_code::{SHORT_CODE_LENGTH, ShortCode};
 use cellnav_cdma::sync_message::{PagingRate, SyncChannelMessage};
 use cellnav_cdma::walsh::{PAGING_WALSH, SYNC_WALSH, walsh_chip};
-use cellnav_dsp::pulse_shape::{CDMA_FIR_SAMPLES_PER_CHIP, CDMA_FIR_TAPS, cdma_pulse_shape_fir};
+use cellnav_dsp::pulse_shape::cdma_pulse;
 use num_complex::Complex32;
 
 /// Fractional chip phases of the pulse table.
 pub(crate) const PULSE_PHASES: usize = 4096;
-/// Chips each sample sums (`[k - 5, k + 6]` around `k = floor(u)`).
-pub(crate) const PULSE_SPAN: usize = 12;
+/// Chips each sample sums (`[k - 7, k + 8]` around `k = floor(u)`: the pulse reaches 7.375
+/// chips either side).
+pub(crate) const PULSE_SPAN: usize = 16;
 /// Chips before `floor(u)` in the span.
-pub(crate) const PULSE_BEFORE: i64 = 5;
+pub(crate) const PULSE_BEFORE: i64 = 7;
 
-/// The pulse at `PULSE_PHASES + 1` phases: `table[ph][i] = p(ph / P + 5 - i)`.
+/// The pulse at `PULSE_PHASES + 1` phases: `table[ph][i] = p(ph / P + 7 - i)`.
 #[derive(Debug, Clone)]
 pub(crate) struct PulseTable {
     rows: Vec<[f32; PULSE_SPAN]>,
@@ -37,31 +38,10 @@ pub(crate) struct PulseTable {
 
 impl PulseTable {
     pub(crate) fn new() -> Self {
-        let h = cdma_pulse_shape_fir();
-        let half = (CDMA_FIR_TAPS - 1) as f64 / 2.0 / CDMA_FIR_SAMPLES_PER_CHIP as f64;
-        let p = |v: f64| -> f64 {
-            let x = (v + half) * CDMA_FIR_SAMPLES_PER_CHIP as f64;
-            if !(0.0..=(CDMA_FIR_TAPS - 1) as f64).contains(&x) {
-                return 0.0;
-            }
-            let k = (x.floor() as usize).min(CDMA_FIR_TAPS - 2);
-            let f = x - k as f64;
-            h[k] * (1.0 - f) + h[k + 1] * f
-        };
-        // Average power of a shaped white +-1 chip stream over the chip phase.
-        let phases = 256;
-        let power = (0..phases)
-            .map(|i| {
-                let v = i as f64 / phases as f64;
-                (-8..=8).map(|n| p(v - f64::from(n)).powi(2)).sum::<f64>()
-            })
-            .sum::<f64>()
-            / phases as f64;
-        let scale = 1.0 / power.sqrt();
         let rows = (0..=PULSE_PHASES)
             .map(|ph| {
                 let f = ph as f64 / PULSE_PHASES as f64;
-                std::array::from_fn(|i| (scale * p(f + PULSE_BEFORE as f64 - i as f64)) as f32)
+                std::array::from_fn(|i| cdma_pulse(f + PULSE_BEFORE as f64 - i as f64) as f32)
             })
             .collect();
         Self { rows }
@@ -234,10 +214,10 @@ mod tests {
     #[test]
     fn pulse_is_symmetric_unit_power_and_peaks_at_zero() {
         let t = PulseTable::new();
-        // p(0) is in row 0 at i = 5; p(1) at i = 4, p(-1) at i = 6.
+        // p(0) is in row 0 at i = 7; p(1) at i = 6, p(-1) at i = 8.
         let r0 = t.row(0.0);
-        assert!(r0[5] > r0[4] && (r0[4] - r0[6]).abs() < 1e-6);
-        // Row f and row 1 - f mirror: p(f + 5 - i) = p(-(f + 5 - i)).
+        assert!(r0[7] > r0[6] && (r0[6] - r0[8]).abs() < 1e-6);
+        // Row f and row 1 - f mirror: p(f + 7 - i) = p(-(f + 7 - i)).
         let (a, b) = (t.row(0.25), t.row(0.75));
         for i in 0..PULSE_SPAN {
             assert!((a[i] - b[PULSE_SPAN - 1 - i]).abs() < 1e-6, "{i}");
