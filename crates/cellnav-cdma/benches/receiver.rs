@@ -71,6 +71,12 @@ fn main() {
     let mut planner = FftPlanner::<f32>::new();
     let (fwd, inv) = (planner.plan_fft_forward(n), planner.plan_fft_inverse(n));
     let mut buf = x.clone();
+    // The baseline transforms get their scratch once, as the search does.
+    let mut scratch = vec![
+        Complex::new(0.0f32, 0.0);
+        fwd.get_inplace_scratch_len()
+            .max(inv.get_inplace_scratch_len())
+    ];
     let (mut t_acq, mut t_fft, mut t_pair) = (Vec::new(), Vec::new(), Vec::new());
     let (forward, _) = acq.transform_counts();
     let mut found = 0;
@@ -82,18 +88,18 @@ fn main() {
         // The transforms the search needs: S forward (sub-bin spectra), one inverse per bin.
         let t = Instant::now();
         for _ in 0..forward {
-            fwd.process(&mut buf);
+            fwd.process_with_scratch(&mut buf, &mut scratch);
         }
         for _ in 0..bins {
-            inv.process(&mut buf);
+            inv.process_with_scratch(&mut buf, &mut scratch);
         }
         black_box(&buf);
         t_fft.push(t.elapsed().as_secs_f64());
         // For comparison: a forward and an inverse per Doppler bin (time-domain wipe-off).
         let t = Instant::now();
         for _ in 0..bins {
-            fwd.process(&mut buf);
-            inv.process(&mut buf);
+            fwd.process_with_scratch(&mut buf, &mut scratch);
+            inv.process_with_scratch(&mut buf, &mut scratch);
         }
         black_box(&buf);
         t_pair.push(t.elapsed().as_secs_f64());

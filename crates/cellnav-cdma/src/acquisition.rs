@@ -110,6 +110,8 @@ pub struct Acquisition {
     ifft: Arc<dyn Fft<f32>>,
     /// Runs `(start, end, PN bin)` of consecutive code-phase samples in one PN-offset bin.
     bin_runs: Vec<(usize, usize, u16)>,
+    /// The CPU's vector extensions, detected once.
+    arch: pulp::Arch,
 }
 
 impl std::fmt::Debug for Acquisition {
@@ -194,6 +196,7 @@ impl Acquisition {
             fft,
             ifft,
             bin_runs,
+            arch: pulp::Arch::new(),
         })
     }
 
@@ -304,60 +307,65 @@ impl Acquisition {
         let bins = usize::from(PN_OFFSET_COUNT);
         // Per PN bin: the best |Z|^2, its code phase and Doppler bin, and its neighbours in
         // code phase (for the interpolation).
-        let mut best: Vec<(f32, usize, usize, f32, f32)> =
-            vec![(f32::NEG_INFINITY, 0, 0, 0.0, 0.0); bins];
+        let mut best: Vec<Best> = vec![(f32::NEG_INFINITY, 0, 0, 0.0, 0.0); bins];
         let mut sigma2 = 0.0f64;
         // The sub-bin spectra R_{s/S} (module math note).
         let fs = CHIP_RATE_HZ * spc as f64;
         let sub = self.sub_bins();
+        let mut scratch = vec![
+            Complex::new(0.0f32, 0.0);
+            self.fft
+                .get_inplace_scratch_len()
+                .max(self.ifft.get_inplace_scratch_len())
+        ];
         let spectra: Vec<Vec<Complex<f32>>> = (0..sub)
             .map(|s| {
                 let d_hz = s as f64 * self.fft_bin_hz() / sub as f64;
                 let mut b = crate::mix::mix(samples, 0.0, -2.0 * std::f64::consts::PI * d_hz / fs);
-                self.fft.process(&mut b);
+                self.fft.process_with_scratch(&mut b, &mut scratch);
                 b
             })
             .collect();
         // rustfft does not normalise: the inverse carries a factor N.
         let scale2 = 1.0 / (n as f32 * n as f32);
         let mut buf = vec![Complex::new(0.0f32, 0.0); n];
-        for (d, &(_, m, s)) in grid.iter().enumerate() {
-            let spec = &spectra[s];
-            let shift = m.rem_euclid(n as i64) as usize;
-            // buf[k] = R[(k + m) mod N] conj(Q[k]), in two runs without a modulo.
-            let (head, tail) = spec.split_at(shift);
-            let (q_first, q_rest) = self.replica_spectrum_conj.split_at(n - shift);
-            let (b_first, b_rest) = buf.split_at_mut(n - shift);
-            for ((b, r), q) in b_first.iter_mut().zip(tail).zip(q_first) {
-                *b = r * q;
-            }
-            for ((b, r), q) in b_rest.iter_mut().zip(head).zip(q_rest) {
-                *b = r * q;
-            }
-            self.ifft.process(&mut buf);
-            if d == 0 {
+        // Bins that share a sub-bin spectrum run together, so that spectrum stays in cache.
+        let mut order: Vec<usize> = (0..grid.len()).collect();
+        order.sort_by_key(|&d| (grid[d].2, grid[d].1));
+        let arch = self.arch;
+        // The bin whose correlation is in `buf` (scanned while the next product is written).
+        let mut pending: Option<usize> = None;
+        for (i, &d) in order.iter().enumerate() {
+            let (_, m, s) = grid[d];
+            let product = Product {
+                spectrum: &spectra[s],
+                shift: m.rem_euclid(n as i64) as usize,
+                replica_conj: &self.replica_spectrum_conj,
+            };
+            arch.dispatch(ScanThenWrite {
+                buf: &mut buf,
+                runs: &self.bin_runs,
+                scan: pending.map(|pd| (pd, &mut best[..])),
+                scale2,
+                product: Some(&product),
+            });
+            self.ifft.process_with_scratch(&mut buf, &mut scratch);
+            if i == 0 {
                 let mut tmp: Vec<f32> = buf.iter().map(|z| z.norm_sqr() * scale2).collect();
                 let mid = tmp.len() / 2;
                 let (_, median, _) = tmp.select_nth_unstable_by(mid, f32::total_cmp);
                 sigma2 = f64::from(*median) / std::f64::consts::LN_2;
             }
-            // Each PN bin's maximum in this row: a plain maximum over its run, then one compare.
-            for &(start, end, bin) in &self.bin_runs {
-                let (mut v, mut at) = (f32::NEG_INFINITY, start);
-                for (i, z) in buf[start..end].iter().enumerate() {
-                    let p = z.norm_sqr();
-                    if p > v {
-                        (v, at) = (p, start + i);
-                    }
-                }
-                let v = v * scale2;
-                let b = &mut best[usize::from(bin)];
-                if v > b.0 {
-                    let ym = buf[(at + n - 1) % n].norm_sqr() * scale2;
-                    let yp = buf[(at + 1) % n].norm_sqr() * scale2;
-                    *b = (v, at, d, ym, yp);
-                }
-            }
+            pending = Some(d);
+        }
+        if let Some(pd) = pending {
+            arch.dispatch(ScanThenWrite {
+                buf: &mut buf,
+                runs: &self.bin_runs,
+                scan: Some((pd, &mut best[..])),
+                scale2,
+                product: None,
+            });
         }
         if sigma2.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(invalid(
@@ -399,6 +407,127 @@ impl Acquisition {
             bin_maxima,
         })
     }
+}
+
+/// One Doppler bin's product `R[(k + shift) mod N] conj(Q[k])` (module math note).
+struct Product<'a> {
+    spectrum: &'a [Complex<f32>],
+    shift: usize,
+    replica_conj: &'a [Complex<f32>],
+}
+
+impl Product<'_> {
+    /// Writes the product over `out = buf[start..start + out.len()]`, in at most two runs
+    /// without a modulo.
+    #[inline(always)]
+    fn write(&self, out: &mut [Complex<f32>], start: usize) {
+        let n = self.spectrum.len();
+        let q = &self.replica_conj[start..start + out.len()];
+        let j0 = (start + self.shift) % n;
+        let first = out.len().min(n - j0);
+        let (o1, o2) = out.split_at_mut(first);
+        let (q1, q2) = q.split_at(first);
+        multiply(o1, &self.spectrum[j0..j0 + first], q1);
+        multiply(o2, &self.spectrum[..o2.len()], q2);
+    }
+}
+
+/// Per-bin best: `(|Z|^2, code phase sample, Doppler bin, |Z|^2 before, |Z|^2 after)`.
+type Best = (f32, usize, usize, f32, f32);
+
+/// One pass over `buf`, run by run (the PN-offset bins): if `scan` is given, the correlation of
+/// Doppler bin `d` held in `buf` updates each PN bin's best; then, if `product` is given, the
+/// run is overwritten with the next bin's product. One pass instead of two halves the memory
+/// traffic of the search beyond its transforms. Neighbours of a peak at a run's edge that the
+/// pass has already overwritten are kept from before.
+#[inline(always)]
+fn scan_then_write(
+    buf: &mut [Complex<f32>],
+    runs: &[(usize, usize, u16)],
+    mut scan: Option<(usize, &mut [Best])>,
+    scale2: f32,
+    product: Option<&Product<'_>>,
+) {
+    let n = buf.len();
+    let power = |z: Complex<f32>| z.re * z.re + z.im * z.im;
+    let first_old = buf[0];
+    let mut last_old = buf[n - 1];
+    for &(start, end, bin) in runs {
+        if let Some((d, best)) = scan.as_mut() {
+            let run = &buf[start..end];
+            let peak = max_norm_sqr(run);
+            let v = peak * scale2;
+            let b = &mut best[usize::from(bin)];
+            if v > b.0 {
+                let at = start + run.iter().position(|z| power(*z) == peak).unwrap_or(0);
+                let before = if at > start { buf[at - 1] } else { last_old };
+                let after = if at + 1 < end {
+                    buf[at + 1]
+                } else if end < n {
+                    buf[end]
+                } else {
+                    first_old
+                };
+                *b = (v, at, *d, power(before) * scale2, power(after) * scale2);
+            }
+        }
+        last_old = buf[end - 1];
+        if let Some(p) = product {
+            p.write(&mut buf[start..end], start);
+        }
+    }
+}
+
+/// [`scan_then_write`] compiled for the CPU found at run time: a `pulp::WithSimd` operation
+/// with an `#[inline(always)]` body (a closure's body need not be inlined into pulp's
+/// `#[target_feature]` wrapper, and then runs as baseline SSE2 code).
+struct ScanThenWrite<'a, 'b> {
+    buf: &'a mut [Complex<f32>],
+    runs: &'a [(usize, usize, u16)],
+    scan: Option<(usize, &'a mut [Best])>,
+    scale2: f32,
+    product: Option<&'a Product<'b>>,
+}
+
+impl pulp::WithSimd for ScanThenWrite<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        scan_then_write(self.buf, self.runs, self.scan, self.scale2, self.product);
+    }
+}
+
+/// `out[k] = a[k] b[k]` (complex), written out on the parts so the loop vectorises.
+#[inline(always)]
+fn multiply(out: &mut [Complex<f32>], a: &[Complex<f32>], b: &[Complex<f32>]) {
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        *o = Complex::new(x.re * y.re - x.im * y.im, x.re * y.im + x.im * y.re);
+    }
+}
+
+/// The largest `|z|^2` of `x` (`-inf` when empty), over eight independent lanes so the loop
+/// vectorises.
+#[inline(always)]
+fn max_norm_sqr(x: &[Complex<f32>]) -> f32 {
+    const W: usize = 8;
+    let mut lanes = [f32::NEG_INFINITY; W];
+    let chunks = x.chunks_exact(W);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for t in 0..W {
+            let p = c[t].re * c[t].re + c[t].im * c[t].im;
+            lanes[t] = if p > lanes[t] { p } else { lanes[t] };
+        }
+    }
+    let mut m = lanes
+        .iter()
+        .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+    for z in rest {
+        let p = z.re * z.re + z.im * z.im;
+        m = if p > m { p } else { m };
+    }
+    m
 }
 
 #[cfg(test)]

@@ -183,3 +183,73 @@ fn threshold_and_config_checks() {
     }
     assert!(acq.search(&[Complex::new(0.0, 0.0); 10]).is_err());
 }
+
+/// The search's one-pass scan (each PN bin's best while the next bin's product is written)
+/// against the plain route: every Doppler bin correlated on its own with [`Acquisition::correlate`]
+/// and each PN bin's maximum taken over all of them. The per-bin maxima agree up to the common
+/// noise normalisation, and each detected peak sits at the direct route's code phase and
+/// Doppler, with its neighbours (the interpolation) read from the same row. One pilot is
+/// placed on a PN-bin edge so its peak's neighbour lies in the run the pass has overwritten.
+#[test]
+fn one_pass_scan_matches_per_bin_correlation() {
+    let code = ShortCode::new();
+    let acq = Acquisition::new(&code, AcquisitionConfig::default()).unwrap();
+    let mut g = Gauss::new(7);
+    // PN 300 at a delay of exactly -32 chips puts its peak on the first sample of its
+    // 64-chip bin (bins are centred on the PN offsets).
+    let bts = [(40u16, 2.2, 130.0, 48.0), (300, -32.0, -75.0, 48.0)];
+    let x = received(&code, &bts, &mut g);
+    let res = acq.search(&x).unwrap();
+    let n = SHORT_CODE_LENGTH * SPC;
+    let bins = usize::from(PN_OFFSET_COUNT);
+    let mut direct = vec![(0.0f32, 0usize, 0usize); bins];
+    let mut rows = Vec::new();
+    for (d, &f) in acq.doppler_bins().iter().enumerate() {
+        let row = acq.correlate(&x, f).unwrap();
+        for (tau, &v) in row.iter().enumerate() {
+            let b = usize::from(pn_offset_of_code_phase(tau as f64 / SPC as f64).0);
+            if v > direct[b].0 {
+                direct[b] = (v, tau, d);
+            }
+        }
+        rows.push(row);
+    }
+    // Common scale: the search divides by its noise estimate.
+    let k = res.bin_maxima[40] / f64::from(direct[40].0);
+    for (b, (&searched, &(plain, _, _))) in res.bin_maxima.iter().zip(&direct).enumerate() {
+        let rel = (searched / (k * f64::from(plain)) - 1.0).abs();
+        assert!(rel < 1e-3, "PN bin {b}: {searched} vs {plain}");
+    }
+    // (The edge pilot's energy also lifts the neighbouring bin 299 over the threshold.)
+    for pn in [40, 300] {
+        assert!(
+            res.peaks.iter().any(|p| p.pn_offset == pn),
+            "{:?}",
+            res.peaks
+        );
+    }
+    for p in &res.peaks {
+        let (_, tau, d) = direct[usize::from(p.pn_offset)];
+        assert_eq!(p.doppler_hz, acq.doppler_bins()[d], "PN {}", p.pn_offset);
+        // The interpolated phase from the direct row's neighbours.
+        let row = &rows[d];
+        let (ym, y0, yp) = (
+            f64::from(row[(tau + n - 1) % n]),
+            f64::from(row[tau]),
+            f64::from(row[(tau + 1) % n]),
+        );
+        let den = ym - 2.0 * y0 + yp;
+        let frac = if den < 0.0 {
+            (0.5 * (ym - yp) / den).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
+        let phase = ((tau as f64 + frac) / SPC as f64).rem_euclid(SHORT_CODE_LENGTH as f64);
+        assert!(
+            (p.code_phase_chips - phase).abs() < 1e-3,
+            "PN {}: {} vs {phase}",
+            p.pn_offset,
+            p.code_phase_chips
+        );
+    }
+}

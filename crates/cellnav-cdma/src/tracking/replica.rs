@@ -173,7 +173,12 @@ impl Correlator {
     /// exactly every `ANCHOR` chips. Returns the mean sample power `|x|^2`.
     fn wipe_into_planes(&mut self, samples: &[Complex<f32>], theta0_rad: f64, w_rad: f64) -> f64 {
         let arch = self.arch;
-        arch.dispatch(|| self.wipe_body(samples, theta0_rad, w_rad))
+        arch.dispatch(Wipe {
+            correlator: self,
+            samples,
+            theta0_rad,
+            w_rad,
+        })
     }
 
     #[inline(always)]
@@ -232,7 +237,11 @@ impl Correlator {
     /// `A_r(lo + g) = sum_k x_r[k] conj(c[k + lo + g])` for `g` in `0..n`, every phase `r`:
     /// `result[r * n + g]`.
     fn lag_sums(&self, lo: i64, n: usize) -> Vec<Complex<f64>> {
-        self.arch.dispatch(|| self.lag_sums_body(lo, n))
+        self.arch.dispatch(LagSums {
+            correlator: self,
+            lo,
+            n,
+        })
     }
 
     #[inline(always)]
@@ -325,6 +334,45 @@ impl Correlator {
             }
         }
         z / e.max(f64::MIN_POSITIVE)
+    }
+}
+
+// The two inner loops compiled for the CPU found at run time. They are `pulp::WithSimd`
+// operations with an `#[inline(always)]` body rather than closures: a closure's body is a
+// separate function that the compiler need not inline into pulp's `#[target_feature]` wrapper,
+// and when it does not, the loop is built for the baseline CPU (measured: SSE2 code).
+
+/// [`Correlator::wipe_body`] as a vectorised operation.
+struct Wipe<'a, 's> {
+    correlator: &'a mut Correlator,
+    samples: &'s [Complex<f32>],
+    theta0_rad: f64,
+    w_rad: f64,
+}
+
+impl pulp::WithSimd for Wipe<'_, '_> {
+    type Output = f64;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        self.correlator
+            .wipe_body(self.samples, self.theta0_rad, self.w_rad)
+    }
+}
+
+/// [`Correlator::lag_sums_body`] as a vectorised operation.
+struct LagSums<'a> {
+    correlator: &'a Correlator,
+    lo: i64,
+    n: usize,
+}
+
+impl pulp::WithSimd for LagSums<'_> {
+    type Output = Vec<Complex<f64>>;
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> Vec<Complex<f64>> {
+        self.correlator.lag_sums_body(self.lo, self.n)
     }
 }
 
