@@ -328,45 +328,65 @@ impl Acquisition {
             .collect();
         // rustfft does not normalise: the inverse carries a factor N.
         let scale2 = 1.0 / (n as f32 * n as f32);
-        let mut buf = vec![Complex::new(0.0f32, 0.0); n];
-        // Bins that share a sub-bin spectrum run together, so that spectrum stays in cache.
+        // Bins that share a sub-bin spectrum run together, in pairs: a pass over the runs
+        // writes both products (the replica and spectrum lines read for the first are in cache
+        // for the second) while it scans the pair before.
         let mut order: Vec<usize> = (0..grid.len()).collect();
         order.sort_by_key(|&d| (grid[d].2, grid[d].1));
-        let arch = self.arch;
-        // The bin whose correlation is in `buf` (scanned while the next product is written).
-        let mut pending: Option<usize> = None;
-        for (i, &d) in order.iter().enumerate() {
-            let (_, m, s) = grid[d];
-            let product = Product {
-                spectrum: &spectra[s],
-                shift: m.rem_euclid(n as i64) as usize,
-                replica_conj: &self.replica_spectrum_conj,
-            };
-            arch.dispatch(ScanThenWrite {
-                buf: &mut buf,
-                runs: &self.bin_runs,
-                scan: pending.map(|pd| (pd, &mut best[..])),
-                scale2,
-                product: Some(&product),
-            });
-            self.ifft.process_with_scratch(&mut buf, &mut scratch);
-            if i == 0 {
-                let mut tmp: Vec<f32> = buf.iter().map(|z| z.norm_sqr() * scale2).collect();
-                let mid = tmp.len() / 2;
-                let (_, median, _) = tmp.select_nth_unstable_by(mid, f32::total_cmp);
-                sigma2 = f64::from(*median) / std::f64::consts::LN_2;
+        let mut pairs: Vec<[Option<usize>; PAIR]> = Vec::new();
+        for &d in &order {
+            match pairs.last_mut() {
+                Some([Some(a), b @ None]) if grid[*a].2 == grid[d].2 => *b = Some(d),
+                _ => pairs.push([Some(d), None]),
             }
-            pending = Some(d);
         }
-        if let Some(pd) = pending {
-            arch.dispatch(ScanThenWrite {
-                buf: &mut buf,
-                runs: &self.bin_runs,
-                scan: Some((pd, &mut best[..])),
-                scale2,
-                product: None,
+        let arch = self.arch;
+        let mut bufs: [Vec<Complex<f32>>; PAIR] =
+            std::array::from_fn(|_| vec![Complex::new(0.0f32, 0.0); n]);
+        // The bins whose correlations are in `bufs` (scanned while the next products are
+        // written).
+        let mut pending: [Option<usize>; PAIR] = [None; PAIR];
+        for (i, pair) in pairs.iter().enumerate() {
+            let products: [Option<Product<'_>>; PAIR] = pair.map(|d| {
+                d.map(|d| Product {
+                    spectrum: &spectra[grid[d].2],
+                    shift: grid[d].1.rem_euclid(n as i64) as usize,
+                    replica_conj: &self.replica_spectrum_conj,
+                })
             });
+            let [b0, b1] = &mut bufs;
+            arch.dispatch(ScanThenWrite {
+                bufs: [b0, b1],
+                runs: &self.bin_runs,
+                scan: pending,
+                best: &mut best,
+                scale2,
+                products: [products[0].as_ref(), products[1].as_ref()],
+            });
+            for (slot, d) in pair.iter().enumerate() {
+                if d.is_none() {
+                    continue;
+                }
+                self.ifft
+                    .process_with_scratch(&mut bufs[slot], &mut scratch);
+                if i == 0 && slot == 0 {
+                    let mut tmp: Vec<f32> = bufs[0].iter().map(|z| z.norm_sqr() * scale2).collect();
+                    let mid = tmp.len() / 2;
+                    let (_, median, _) = tmp.select_nth_unstable_by(mid, f32::total_cmp);
+                    sigma2 = f64::from(*median) / std::f64::consts::LN_2;
+                }
+            }
+            pending = *pair;
         }
+        let [b0, b1] = &mut bufs;
+        arch.dispatch(ScanThenWrite {
+            bufs: [b0, b1],
+            runs: &self.bin_runs,
+            scan: pending,
+            best: &mut best,
+            scale2,
+            products: [None, None],
+        });
         if sigma2.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             return Err(invalid(
                 "acquisition samples",
@@ -435,45 +455,57 @@ impl Product<'_> {
 /// Per-bin best: `(|Z|^2, code phase sample, Doppler bin, |Z|^2 before, |Z|^2 after)`.
 type Best = (f32, usize, usize, f32, f32);
 
-/// One pass over `buf`, run by run (the PN-offset bins): if `scan` is given, the correlation of
-/// Doppler bin `d` held in `buf` updates each PN bin's best; then, if `product` is given, the
-/// run is overwritten with the next bin's product. One pass instead of two halves the memory
+/// Doppler bins per pass of [`scan_then_write`].
+const PAIR: usize = 2;
+
+/// One pass over the buffers, run by run (the PN-offset bins): where `scan[i]` names the
+/// Doppler bin whose correlation `bufs[i]` holds, it updates each PN bin's best; then, where
+/// `products[i]` is given, the run of `bufs[i]` is overwritten with that bin's product. One
+/// pass instead of two, and both products of a pair from the same cache lines, cut the memory
 /// traffic of the search beyond its transforms. Neighbours of a peak at a run's edge that the
 /// pass has already overwritten are kept from before.
 #[inline(always)]
 fn scan_then_write(
-    buf: &mut [Complex<f32>],
+    mut bufs: [&mut [Complex<f32>]; PAIR],
     runs: &[(usize, usize, u16)],
-    mut scan: Option<(usize, &mut [Best])>,
+    scan: [Option<usize>; PAIR],
+    best: &mut [Best],
     scale2: f32,
-    product: Option<&Product<'_>>,
+    products: [Option<&Product<'_>>; PAIR],
 ) {
-    let n = buf.len();
     let power = |z: Complex<f32>| z.re * z.re + z.im * z.im;
-    let first_old = buf[0];
-    let mut last_old = buf[n - 1];
+    let n = bufs[0].len();
+    let first_old: [Complex<f32>; PAIR] = std::array::from_fn(|i| bufs[i][0]);
+    let mut last_old: [Complex<f32>; PAIR] = std::array::from_fn(|i| bufs[i][n - 1]);
     for &(start, end, bin) in runs {
-        if let Some((d, best)) = scan.as_mut() {
+        for (slot, buf) in bufs.iter().enumerate() {
+            let Some(d) = scan[slot] else { continue };
             let run = &buf[start..end];
             let peak = max_norm_sqr(run);
             let v = peak * scale2;
             let b = &mut best[usize::from(bin)];
             if v > b.0 {
                 let at = start + run.iter().position(|z| power(*z) == peak).unwrap_or(0);
-                let before = if at > start { buf[at - 1] } else { last_old };
+                let before = if at > start {
+                    buf[at - 1]
+                } else {
+                    last_old[slot]
+                };
                 let after = if at + 1 < end {
                     buf[at + 1]
                 } else if end < n {
                     buf[end]
                 } else {
-                    first_old
+                    first_old[slot]
                 };
-                *b = (v, at, *d, power(before) * scale2, power(after) * scale2);
+                *b = (v, at, d, power(before) * scale2, power(after) * scale2);
             }
         }
-        last_old = buf[end - 1];
-        if let Some(p) = product {
-            p.write(&mut buf[start..end], start);
+        for (slot, buf) in bufs.iter_mut().enumerate() {
+            last_old[slot] = buf[end - 1];
+            if let Some(p) = products[slot] {
+                p.write(&mut buf[start..end], start);
+            }
         }
     }
 }
@@ -482,11 +514,12 @@ fn scan_then_write(
 /// with an `#[inline(always)]` body (a closure's body need not be inlined into pulp's
 /// `#[target_feature]` wrapper, and then runs as baseline SSE2 code).
 struct ScanThenWrite<'a, 'b> {
-    buf: &'a mut [Complex<f32>],
+    bufs: [&'a mut [Complex<f32>]; PAIR],
     runs: &'a [(usize, usize, u16)],
-    scan: Option<(usize, &'a mut [Best])>,
+    scan: [Option<usize>; PAIR],
+    best: &'a mut [Best],
     scale2: f32,
-    product: Option<&'a Product<'b>>,
+    products: [Option<&'a Product<'b>>; PAIR],
 }
 
 impl pulp::WithSimd for ScanThenWrite<'_, '_> {
@@ -494,7 +527,14 @@ impl pulp::WithSimd for ScanThenWrite<'_, '_> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
-        scan_then_write(self.buf, self.runs, self.scan, self.scale2, self.product);
+        scan_then_write(
+            self.bufs,
+            self.runs,
+            self.scan,
+            self.best,
+            self.scale2,
+            self.products,
+        );
     }
 }
 

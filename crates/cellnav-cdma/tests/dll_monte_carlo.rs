@@ -167,11 +167,21 @@ fn dll_std_matches_eq_17_at_half_a_hertz() {
     check_std(0.5, &[35.0, 45.0, 60.0], 17);
 }
 
+// B = 0.05 Hz: 75 000 updates per point (about 2.5 minutes each here), one test per point so
+// the test harness runs them side by side.
 #[test]
-#[ignore = "75 000 updates per C/N0 point: about 10 minutes; run with -- --ignored \
-            (measured ratios 0.89 at 35 dB-Hz with N_eff = 30, see the issue 4 note)"]
-fn dll_std_matches_eq_17_at_five_hundredths_of_a_hertz() {
-    check_std(0.05, &[35.0, 45.0, 60.0], 27);
+fn dll_std_matches_eq_17_at_five_hundredths_of_a_hertz_35_db_hz() {
+    check_std(0.05, &[35.0], 27);
+}
+
+#[test]
+fn dll_std_matches_eq_17_at_five_hundredths_of_a_hertz_45_db_hz() {
+    check_std(0.05, &[45.0], 28);
+}
+
+#[test]
+fn dll_std_matches_eq_17_at_five_hundredths_of_a_hertz_60_db_hz() {
+    check_std(0.05, &[60.0], 29);
 }
 
 /// Zero-mean tracking error (chapter Section 5.3.2 assumes `E{Delta t} = 0`): the mean within
