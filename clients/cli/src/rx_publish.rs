@@ -47,7 +47,7 @@ use std::thread::JoinHandle;
 use anyhow::{Context, Result, anyhow, bail};
 use cellnav_agent::signal_source::Unwrapper;
 use cellnav_agent::{AgentConfig, AgentEpoch, AgentReport, MeasurementSource};
-use cellnav_geo::{GpsTime, UtcDateTime};
+use cellnav_geo::GpsTime;
 use cellnav_proto::ids::{Role, System, TransmitterId, check_id};
 use cellnav_proto::messages::PseudorangeMeasurement;
 use cellnav_service_common::zenoh_cfg;
@@ -220,69 +220,10 @@ fn default_vehicle(data: &Path) -> String {
     sanitise_id(&stem)
 }
 
-fn digits<T: std::str::FromStr>(s: &str, what: &str, text: &str) -> Result<T> {
-    if s.is_empty() || !s.bytes().all(|b| b.is_ascii_digit()) {
-        bail!("{text:?}: {what} {s:?} is not a number (ISO 8601: YYYY-MM-DDTHH:MM:SS[.f]Z)");
-    }
-    s.parse()
-        .map_err(|_| anyhow!("{text:?}: {what} {s:?} is out of range"))
-}
-
-/// Parses an ISO 8601 UTC instant, `YYYY-MM-DDTHH:MM:SS[.fraction](Z|+HH:MM|-HH:MM)` (the
-/// SigMF `core:datetime` form, with an optional offset from UTC), to GPS time.
+/// Parses an ISO 8601 UTC instant (`cellnav_geo::GpsTime::parse_utc`: fraction and offset
+/// from UTC allowed) to GPS time.
 pub fn parse_utc(text: &str) -> Result<GpsTime> {
-    let t = text.trim();
-    let bad =
-        || anyhow!("{text:?} is not an ISO 8601 UTC time (expected YYYY-MM-DDTHH:MM:SS[.f]Z)");
-    let (date, rest) = t.split_once(['T', 't', ' ']).ok_or_else(bad)?;
-    let (clock, offset_s) = if let Some(c) = rest.strip_suffix(['Z', 'z']) {
-        (c, 0i64)
-    } else if let Some(i) = rest.rfind(['+', '-']) {
-        let (c, off) = rest.split_at(i);
-        let sign = if off.starts_with('-') { -1 } else { 1 };
-        let (h, m) = off[1..].split_once(':').ok_or_else(bad)?;
-        let h: i64 = digits(h, "offset hours", text)?;
-        let m: i64 = digits(m, "offset minutes", text)?;
-        if h > 23 || m > 59 {
-            return Err(bad());
-        }
-        (c, sign * (h * 3600 + m * 60))
-    } else {
-        bail!(
-            "{text:?}: not an ISO 8601 UTC time with a time zone (YYYY-MM-DDTHH:MM:SS[.f]Z, or \
-             an offset +HH:MM instead of Z)"
-        );
-    };
-    let d: Vec<&str> = date.split('-').collect();
-    let [y, mo, da] = d.as_slice() else {
-        return Err(bad());
-    };
-    let c: Vec<&str> = clock.split(':').collect();
-    let [h, mi, s] = c.as_slice() else {
-        return Err(bad());
-    };
-    let (sec, frac) = s.split_once('.').unwrap_or((s, ""));
-    if frac.len() > 9 || (s.contains('.') && frac.is_empty()) {
-        return Err(bad());
-    }
-    let nanos: u32 = if frac.is_empty() {
-        0
-    } else {
-        digits::<u32>(frac, "fraction", text)? * 10u32.pow(9 - frac.len() as u32)
-    };
-    let utc = UtcDateTime::new(
-        digits(y, "year", text)?,
-        digits(mo, "month", text)?,
-        digits(da, "day", text)?,
-        digits(h, "hour", text)?,
-        digits(mi, "minute", text)?,
-        digits(sec, "second", text)?,
-        nanos,
-    )
-    .map_err(|e| anyhow!("{text:?}: {e}"))?;
-    let gps = GpsTime::from_utc(&utc).map_err(|e| anyhow!("{text:?}: {e}"))?;
-    gps.checked_sub_ns(offset_s * 1_000_000_000)
-        .ok_or_else(|| anyhow!("{text:?}: out of the GPS time range"))
+    Ok(GpsTime::parse_utc(text)?)
 }
 
 /// The wall-clock time now, GPS.
@@ -594,28 +535,12 @@ mod tests {
 
     #[test]
     fn utc_times_parse_and_bad_ones_are_named() {
-        // 2017-01-01 onwards GPS - UTC = 18 s.
-        let t = parse_utc("2024-05-01T12:00:00.25Z").expect("valid");
-        let u = parse_utc("2024-05-01T14:00:00.25+02:00").expect("valid");
-        assert_eq!(t, u);
-        assert_eq!(
-            t.to_utc(),
-            UtcDateTime::new(2024, 5, 1, 12, 0, 0, 250_000_000).unwrap()
+        // The parser is cellnav-geo's (tested there); here: errors keep the text.
+        let e = format!(
+            "{:#}",
+            parse_utc("2024-13-01T12:00:00Z").expect_err("month 13")
         );
-        assert_eq!(
-            t.0 - parse_utc("2024-05-01T12:00:00Z").unwrap().0,
-            250_000_000
-        );
-        for bad in [
-            "2024-05-01",
-            "2024-05-01T12:00:00",
-            "2024-13-01T12:00:00Z",
-            "2024-05-01T12:00:0xZ",
-            "2024-05-01T12:00:00.Z",
-        ] {
-            let e = format!("{:#}", parse_utc(bad).expect_err(bad));
-            assert!(e.contains(bad), "{e}");
-        }
+        assert!(e.contains("2024-13-01T12:00:00Z"), "{e}");
         let now = now_gps().expect("clock");
         assert!(now.0 > parse_utc("2020-01-01T00:00:00Z").unwrap().0);
     }

@@ -63,6 +63,17 @@ pub enum GeoError {
         minute: u8,
     },
 
+    /// A text was not an ISO 8601 UTC instant; `reason` says what was wrong.
+    #[error(
+        "{text:?} is not an ISO 8601 UTC time ({reason}; expected YYYY-MM-DDTHH:MM:SS[.f]Z or an offset +HH:MM instead of Z)"
+    )]
+    BadUtcText {
+        /// The rejected text.
+        text: String,
+        /// What was wrong with it.
+        reason: String,
+    },
+
     /// Too few points were supplied to define a geometric object.
     #[error("{field} has {count} points; at least {min} are needed")]
     TooFewPoints {

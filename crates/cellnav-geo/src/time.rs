@@ -7,6 +7,7 @@
 //! Section 20.3.3.5.2.4: 604 800 s per week).
 
 mod calendar;
+mod iso8601;
 mod leap_seconds;
 
 pub use calendar::UtcDateTime;

@@ -255,15 +255,13 @@ impl InsScenario {
         if self.kind != "ins" {
             return Err(ctx.value("kind", format!("\"{}\"", self.kind), "must be \"ins\""));
         }
-        let utc = crate::scenario::validate::parse_utc(&self.start_utc).ok_or_else(|| {
+        let start = GpsTime::parse_utc(&self.start_utc).map_err(|e| {
             ctx.value(
                 "start_utc",
                 format!("\"{}\"", self.start_utc),
-                "expected YYYY-MM-DDTHH:MM:SSZ",
+                &e.to_string(),
             )
         })?;
-        let start = GpsTime::from_utc(&utc)
-            .map_err(|e| ctx.value("start_utc", &self.start_utc, &e.to_string()))?;
         let origin = Geodetic::from_degrees(
             self.origin.lat_deg,
             self.origin.lon_deg,

@@ -73,9 +73,7 @@ use std::sync::{Arc, Mutex, PoisonError, mpsc};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, anyhow};
-use cellnav_cdma::receiver::{
-    Receiver as CdmaReceiver, ReceiverConfig as CdmaReceiverConfig, ReceiverEvent as CdmaEvent,
-};
+use cellnav_cdma::receiver::{Receiver as CdmaReceiver, ReceiverConfig as CdmaReceiverConfig};
 use cellnav_cdma::short_code::{CHIP_RATE_HZ, SHORT_CODE_LENGTH};
 use cellnav_dsp::iq::SampleFormat;
 use cellnav_frontend::block::format_from_code;
@@ -93,6 +91,7 @@ use serde::Serialize;
 use tokio::sync::watch;
 
 use crate::serve::SourceHealth;
+use crate::signal_source::cdma::{PnEvent, PnLabels};
 use crate::signal_source::{ChannelFix, Unwrapper};
 use crate::source::{AgentEpoch, MeasurementSource};
 
@@ -319,7 +318,7 @@ enum Rx {
     Cdma {
         rx: Box<CdmaReceiver>,
         /// Receiver label -> decoded PILOT_PN.
-        labels: BTreeMap<u16, u16>,
+        labels: PnLabels,
     },
     Lte(Box<LteReceiver>),
 }
@@ -333,7 +332,7 @@ impl Rx {
                 })?;
                 Self::Cdma {
                     rx: Box::new(rx),
-                    labels: BTreeMap::new(),
+                    labels: PnLabels::default(),
                 }
             }
             LiveSystem::Lte => {
@@ -376,41 +375,17 @@ impl Rx {
         let mut out = Vec::new();
         match self {
             Self::Cdma { rx, labels } => {
-                let chip_m = SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ;
                 for e in rx.push(x).context("cdma receiver")? {
-                    match e {
-                        CdmaEvent::SyncMessage {
-                            pn_offset, message, ..
-                        } => {
-                            labels.insert(pn_offset, message.pilot_pn);
-                        }
-                        CdmaEvent::LostLock { pn_offset, .. } => {
-                            if let Some(pn) = labels.remove(&pn_offset) {
-                                out.push(RxOut::Lost(pn));
-                            }
-                        }
-                        CdmaEvent::Pseudorange(p) => {
-                            let Some(&pn) = labels.get(&p.pn_offset) else {
-                                continue; // not identified yet
-                            };
-                            let relabel_m =
-                                64.0 * chip_m * (f64::from(p.pn_offset) - f64::from(pn));
-                            out.push(RxOut::Fix(
-                                pn,
-                                Meas {
-                                    t_s: p.sample_index as f64 / fs,
-                                    fix: ChannelFix {
-                                        code: pn,
-                                        pseudorange_m: p.pseudorange_m + relabel_m,
-                                        sigma_m: p.sigma_m,
-                                        cn0_db_hz: p.cn0_db_hz,
-                                        doppler_hz: p.doppler_hz,
-                                        lock_time_s: p.lock_time_s,
-                                    },
-                                },
-                            ));
-                        }
-                        _ => {}
+                    match labels.handle(e) {
+                        Some(PnEvent::Lost(pn)) => out.push(RxOut::Lost(pn)),
+                        Some(PnEvent::Fix { sample_index, fix }) => out.push(RxOut::Fix(
+                            fix.code,
+                            Meas {
+                                t_s: sample_index as f64 / fs,
+                                fix,
+                            },
+                        )),
+                        None => {}
                     }
                 }
             }

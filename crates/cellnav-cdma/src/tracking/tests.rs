@@ -187,3 +187,52 @@ fn declares_loss_of_lock_when_the_signal_disappears() {
     eprintln!("loss of lock declared at update {lost_at:?} (signal off from 30)");
     assert!(lost_at.is_some_and(|k| k > 30 + LOSS_OF_LOCK_UPDATES));
 }
+
+/// The closed loop on a noise-free pilot settles on the true delay whatever the fractional
+/// delay, at 2 and at 4 samples per chip: within 1 cm (measured 3-4 mm at 2, 0.5 mm at 4; the
+/// Table 3 filter's own stopband aliases at 2). The triangle-interpolated pulse used before
+/// left up to 0.74 m here, an 8-lobe Lanczos one 6 cm (`cellnav_dsp::pulse_shape::cdma_pulse`).
+#[test]
+fn noise_free_loop_settles_on_the_true_delay_at_any_fraction() {
+    let code = ShortCode::new();
+    let link = ForwardLink {
+        pn_offset: PN,
+        pilot_fraction: 1.0,
+        sync_fraction: 0.0,
+        paging_fraction: 0.0,
+        paging_walsh: 1,
+        sync_symbols: &[],
+        paging_symbols: &[],
+    };
+    for spc in [2usize, 4] {
+        let fs = CHIP_RATE_HZ * spc as f64;
+        for tau0 in [12.1, 12.3, 12.45, 12.7] {
+            let timing = ReceivedTiming {
+                sample_rate_hz: fs,
+                code_delay_chips: tau0,
+                doppler_hz: 0.0,
+                code_doppler_ratio: 0.0,
+                carrier_phase_rad: 0.4,
+                power: 1.0,
+            };
+            let clean = synthesize(&code, &link, &timing, SHORT_CODE_LENGTH * spc).unwrap();
+            let cfg = TrackingConfig {
+                samples_per_chip: spc,
+                dll_bandwidth_hz: 2.0,
+                early_late_spacing_chips: 1.25,
+                ..Default::default()
+            };
+            let start = 64.0 * f64::from(PN) + tau0 + 0.05;
+            let mut trk = Tracker::new(&code, cfg, PN, start, 0.0).unwrap();
+            let mut err = f64::NAN;
+            for _ in 0..200 {
+                let out = trk.update(&clean).unwrap();
+                err = out.pseudorange_m - SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ * tau0;
+            }
+            assert!(
+                err.abs() < 0.01,
+                "{spc} samples/chip, delay {tau0} chips: settled {err:+.4} m off"
+            );
+        }
+    }
+}

@@ -27,7 +27,7 @@ mod vehicles;
 
 use cellnav_estimation::clock::ClockModel;
 use cellnav_estimation::ranging::LTE_SSS_BANDWIDTH_HZ;
-use cellnav_geo::{EnuFrame, Geodetic, GpsTime, NANOS_PER_SECOND, UtcDateTime};
+use cellnav_geo::{EnuFrame, Geodetic, GpsTime, NANOS_PER_SECOND};
 
 pub(crate) use self::bts::ResolvedTx;
 pub(crate) use self::vehicles::ResolvedVehicle;
@@ -66,34 +66,6 @@ pub fn check_id(id: &str) -> Result<(), &'static str> {
     }
 }
 
-/// Parses `YYYY-MM-DDTHH:MM:SSZ`.
-pub fn parse_utc(text: &str) -> Option<UtcDateTime> {
-    let b = text.as_bytes();
-    if b.len() != 20 || b[4] != b'-' || b[7] != b'-' || b[10] != b'T' || b[13] != b':' {
-        return None;
-    }
-    if b[16] != b':' || b[19] != b'Z' {
-        return None;
-    }
-    let num = |r: std::ops::Range<usize>| -> Option<u32> {
-        let s = text.get(r)?;
-        if s.bytes().all(|c| c.is_ascii_digit()) {
-            s.parse().ok()
-        } else {
-            None
-        }
-    };
-    Some(UtcDateTime {
-        year: i32::try_from(num(0..4)?).ok()?,
-        month: u8::try_from(num(5..7)?).ok()?,
-        day: u8::try_from(num(8..10)?).ok()?,
-        hour: u8::try_from(num(11..13)?).ok()?,
-        minute: u8::try_from(num(14..16)?).ok()?,
-        second: u8::try_from(num(17..19)?).ok()?,
-        nanosecond: 0,
-    })
-}
-
 /// A period of `1 / rate_hz` seconds in integer nanoseconds (rounded, at least 1).
 fn period_ns(rate_hz: f64) -> i64 {
     ((NANOS_PER_SECOND as f64 / rate_hz).round() as i64).max(1)
@@ -104,14 +76,7 @@ pub(crate) fn resolve(scenario: &Scenario) -> Result<Resolved, SimError> {
     let label = scenario.label();
     let ctx = ErrCtx::new(&label);
 
-    let utc = parse_utc(&scenario.start_utc).ok_or_else(|| {
-        ctx.value(
-            "start_utc",
-            format!("\"{}\"", scenario.start_utc),
-            "expected YYYY-MM-DDTHH:MM:SSZ",
-        )
-    })?;
-    let start = GpsTime::from_utc(&utc).map_err(|e| {
+    let start = GpsTime::parse_utc(&scenario.start_utc).map_err(|e| {
         ctx.value(
             "start_utc",
             format!("\"{}\"", scenario.start_utc),
@@ -314,20 +279,8 @@ mod tests {
 
     #[test]
     fn utc_parsing() {
-        let t = parse_utc("2016-09-23T12:34:56Z").expect("valid");
-        assert_eq!(
-            (t.year, t.month, t.day, t.hour, t.minute, t.second),
-            (2016, 9, 23, 12, 34, 56)
-        );
-        for bad in [
-            "2016-09-23 12:34:56Z",
-            "2016-09-23T12:34:56",
-            "20a6-09-23T12:34:56Z",
-            "",
-            "2016-9-23T12:34:56Z",
-        ] {
-            assert!(parse_utc(bad).is_none(), "{bad}");
-        }
+        // The parser is `GpsTime::parse_utc` (cellnav-geo, tested there); a bad start_utc is
+        // reported under its field.
         let msg = Scenario::from_toml_str(
             &BASE.replace(
                 "duration_s = 1",

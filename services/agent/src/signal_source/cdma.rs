@@ -29,13 +29,68 @@ use super::{ChannelFix, FixGroup, Frontend};
 /// Samples per chip of the synthesis and the receiver (the receiver's minimum: the fastest).
 pub const SAMPLES_PER_CHIP: f64 = 2.0;
 
+/// The receiver's channel labels mapped to their decoded PILOT_PNs (module docs): one
+/// bookkeeping for the simulated front end here and the live one (`crate::live_source`).
+#[derive(Debug, Clone, Default)]
+pub struct PnLabels(BTreeMap<u16, u16>);
+
+/// A receiver event once its channel is identified.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PnEvent {
+    /// A pseudorange under the BTS's PILOT_PN, relabelled, at the receiver's sample index.
+    Fix {
+        /// Sample of the measurement (the receiver's count).
+        sample_index: u64,
+        /// The measurement.
+        fix: ChannelFix,
+    },
+    /// The channel of this PILOT_PN lost lock.
+    Lost(u16),
+}
+
+impl PnLabels {
+    /// Takes one receiver event: a Sync Channel Message names its channel's PILOT_PN, a loss
+    /// of lock forgets it, a pseudorange of a named channel comes back relabelled by
+    /// `64 (label - PILOT_PN) T_c c`; pseudoranges of channels not yet named are held back
+    /// (`None`), as are the other events.
+    pub fn handle(&mut self, e: ReceiverEvent) -> Option<PnEvent> {
+        match e {
+            ReceiverEvent::SyncMessage {
+                pn_offset, message, ..
+            } => {
+                self.0.insert(pn_offset, message.pilot_pn);
+                None
+            }
+            ReceiverEvent::LostLock { pn_offset, .. } => {
+                self.0.remove(&pn_offset).map(PnEvent::Lost)
+            }
+            ReceiverEvent::Pseudorange(p) => {
+                let &pn = self.0.get(&p.pn_offset)?;
+                let chip_m = SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ;
+                let relabel_m = 64.0 * chip_m * (f64::from(p.pn_offset) - f64::from(pn));
+                Some(PnEvent::Fix {
+                    sample_index: p.sample_index,
+                    fix: ChannelFix {
+                        code: pn,
+                        pseudorange_m: p.pseudorange_m + relabel_m,
+                        sigma_m: p.sigma_m,
+                        cn0_db_hz: p.cn0_db_hz,
+                        doppler_hz: p.doppler_hz,
+                        lock_time_s: p.lock_time_s,
+                    },
+                })
+            }
+            _ => None,
+        }
+    }
+}
+
 /// The CDMA front end.
 pub struct CdmaFrontend {
     synth: CdmaSignalSource,
     rx: Receiver,
     buf: Vec<Complex32>,
-    /// Receiver label -> decoded PILOT_PN.
-    labels: BTreeMap<u16, u16>,
+    labels: PnLabels,
     tx_ids: BTreeMap<u16, TransmitterId>,
     samples_done: u64,
 }
@@ -84,7 +139,7 @@ impl CdmaFrontend {
             synth,
             rx,
             buf: vec![Complex32::new(0.0, 0.0); n],
-            labels: BTreeMap::new(),
+            labels: PnLabels::default(),
             tx_ids,
             samples_done: 0,
         })
@@ -99,41 +154,17 @@ impl Frontend for CdmaFrontend {
         self.samples_done += self.buf.len() as u64;
         let events = self.rx.push(&self.buf).context("cdma receiver")?;
         let fs = self.synth.sample_rate_hz();
-        let chip_m = SPEED_OF_LIGHT_M_S / CHIP_RATE_HZ;
         let mut groups: Vec<FixGroup> = Vec::new();
         for e in events {
-            match e {
-                ReceiverEvent::SyncMessage {
-                    pn_offset, message, ..
-                } => {
-                    self.labels.insert(pn_offset, message.pilot_pn);
+            if let Some(PnEvent::Fix { sample_index, fix }) = self.labels.handle(e) {
+                let t_s = sample_index as f64 / fs;
+                match groups.last_mut() {
+                    Some(g) if g.t_s == t_s => g.fixes.push(fix),
+                    _ => groups.push(FixGroup {
+                        t_s,
+                        fixes: vec![fix],
+                    }),
                 }
-                ReceiverEvent::LostLock { pn_offset, .. } => {
-                    self.labels.remove(&pn_offset);
-                }
-                ReceiverEvent::Pseudorange(p) => {
-                    let Some(&pn) = self.labels.get(&p.pn_offset) else {
-                        continue; // not identified yet
-                    };
-                    let t_s = p.sample_index as f64 / fs;
-                    let relabel_m = 64.0 * chip_m * (f64::from(p.pn_offset) - f64::from(pn));
-                    let fix = ChannelFix {
-                        code: pn,
-                        pseudorange_m: p.pseudorange_m + relabel_m,
-                        sigma_m: p.sigma_m,
-                        cn0_db_hz: p.cn0_db_hz,
-                        doppler_hz: p.doppler_hz,
-                        lock_time_s: p.lock_time_s,
-                    };
-                    match groups.last_mut() {
-                        Some(g) if g.t_s == t_s => g.fixes.push(fix),
-                        _ => groups.push(FixGroup {
-                            t_s,
-                            fixes: vec![fix],
-                        }),
-                    }
-                }
-                _ => {}
             }
         }
         Ok(Some(groups))
