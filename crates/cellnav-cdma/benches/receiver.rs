@@ -31,15 +31,7 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 /// `periods` code periods of one BTS's pilot at `spc` samples per chip, with noise.
 fn signal(code: &ShortCode, spc: usize, periods: usize, rng: &mut ChaCha8Rng) -> Vec<Complex<f32>> {
     let fs = CHIP_RATE_HZ * spc as f64;
-    let link = ForwardLink {
-        pn_offset: PN,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    };
+    let link = ForwardLink::pilot_only(PN);
     let timing = ReceivedTiming {
         sample_rate_hz: fs,
         code_delay_chips: 5.3,

@@ -156,15 +156,7 @@ impl Acquisition {
             ));
         }
         let n = SHORT_CODE_LENGTH * c.samples_per_chip;
-        let link = ForwardLink {
-            pn_offset: 0,
-            pilot_fraction: 1.0,
-            sync_fraction: 0.0,
-            paging_fraction: 0.0,
-            paging_walsh: 1,
-            sync_symbols: &[],
-            paging_symbols: &[],
-        };
+        let link = ForwardLink::pilot_only(0);
         let timing = ReceivedTiming {
             sample_rate_hz: CHIP_RATE_HZ * c.samples_per_chip as f64,
             code_delay_chips: 0.0,

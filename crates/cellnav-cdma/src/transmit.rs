@@ -44,6 +44,22 @@ pub struct ForwardLink<'a> {
     pub paging_symbols: &'a [u8],
 }
 
+impl ForwardLink<'static> {
+    /// The Pilot alone (all the power on Walsh 0, no Sync or Paging Channel): what the
+    /// acquisition's replica and the tracking checks need.
+    pub fn pilot_only(pn_offset: u16) -> Self {
+        Self {
+            pn_offset,
+            pilot_fraction: 1.0,
+            sync_fraction: 0.0,
+            paging_fraction: 0.0,
+            paging_walsh: 1,
+            sync_symbols: &[],
+            paging_symbols: &[],
+        }
+    }
+}
+
 /// How the receiver sees the BTS.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReceivedTiming {

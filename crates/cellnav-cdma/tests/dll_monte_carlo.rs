@@ -73,15 +73,7 @@ fn run(spc: usize, b: f64, cn0_db: f64, updates: usize, seed: u64) -> (Vec<f64>,
     let code = ShortCode::new();
     let fs = CHIP_RATE_HZ * spc as f64;
     let n = SHORT_CODE_LENGTH * spc;
-    let link = ForwardLink {
-        pn_offset: PN,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    };
+    let link = ForwardLink::pilot_only(PN);
     let timing = ReceivedTiming {
         sample_rate_hz: fs,
         code_delay_chips: TAU0,

@@ -8,15 +8,7 @@ const SPC: usize = 2;
 const FS: f64 = CHIP_RATE_HZ * SPC as f64;
 
 fn pilot(pn: u16) -> ForwardLink<'static> {
-    ForwardLink {
-        pn_offset: pn,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    }
+    ForwardLink::pilot_only(pn)
 }
 
 fn received(code: &ShortCode, bts: &[(u16, f64, f64, f64)], g: &mut Gauss) -> Vec<Complex<f32>> {

@@ -469,15 +469,7 @@ mod tests {
         let code = ShortCode::new();
         for spc in [2usize, 4] {
             let n = SHORT_CODE_LENGTH * spc;
-            let link = ForwardLink {
-                pn_offset: 0,
-                pilot_fraction: 1.0,
-                sync_fraction: 0.0,
-                paging_fraction: 0.0,
-                paging_walsh: 1,
-                sync_symbols: &[],
-                paging_symbols: &[],
-            };
+            let link = ForwardLink::pilot_only(0);
             let signal_timing = ReceivedTiming {
                 sample_rate_hz: CHIP_RATE_HZ * spc as f64,
                 code_delay_chips: 1234.37,

@@ -22,15 +22,7 @@ fn epoch(
     let n = SHORT_CODE_LENGTH * SPC;
     let t_k = (k * n) as f64 / FS;
     let nu = f / FC;
-    let link = ForwardLink {
-        pn_offset: PN,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    };
+    let link = ForwardLink::pilot_only(PN);
     let timing = ReceivedTiming {
         sample_rate_hz: FS,
         code_delay_chips: tau0 - nu * CHIP_RATE_HZ * t_k,
@@ -195,15 +187,7 @@ fn declares_loss_of_lock_when_the_signal_disappears() {
 #[test]
 fn noise_free_loop_settles_on_the_true_delay_at_any_fraction() {
     let code = ShortCode::new();
-    let link = ForwardLink {
-        pn_offset: PN,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    };
+    let link = ForwardLink::pilot_only(PN);
     for spc in [2usize, 4] {
         let fs = CHIP_RATE_HZ * spc as f64;
         for tau0 in [12.1, 12.3, 12.45, 12.7] {

@@ -4,15 +4,7 @@ use super::*;
 use crate::testutil::Gauss;
 
 fn pilot_only(pn: u16) -> ForwardLink<'static> {
-    ForwardLink {
-        pn_offset: pn,
-        pilot_fraction: 1.0,
-        sync_fraction: 0.0,
-        paging_fraction: 0.0,
-        paging_walsh: 1,
-        sync_symbols: &[],
-        paging_symbols: &[],
-    }
+    ForwardLink::pilot_only(pn)
 }
 
 fn timing(delay: f64) -> ReceivedTiming {
