@@ -92,6 +92,7 @@ use tokio::sync::watch;
 
 use crate::serve::SourceHealth;
 use crate::signal_source::cdma::{PnEvent, PnLabels};
+use crate::signal_source::lte::SETTLE_BANDWIDTH_PRODUCT;
 use crate::signal_source::{ChannelFix, Unwrapper};
 use crate::source::{AgentEpoch, MeasurementSource};
 
@@ -106,6 +107,10 @@ pub const DEFAULT_STALL_TIMEOUT: Duration = Duration::from_secs(1);
 
 /// Default interval between checks that the front end's process is alive.
 pub const DEFAULT_LIVENESS_INTERVAL: Duration = Duration::from_millis(100);
+
+/// Default LTE DLL noise bandwidth (Hz): the scenarios' value for moving vehicles. (The
+/// chapter's 0.001 Hz for a static receiver pulls in over hours, see [`LiveConfig`].)
+pub const DEFAULT_LTE_DLL_BANDWIDTH_HZ: f64 = 5.0;
 
 /// Sleep between empty polls of the subscriber (iceoryx2 needs a receive at least every
 /// `subscriber_buffer_blocks` blocks, see `cellnav_frontend`).
@@ -164,6 +169,11 @@ pub struct LiveConfig {
     pub service_config: ServiceConfig,
     /// LTE: neighbour cells searched for by identity (chapter Section 6.2.2).
     pub lte_neighbour_pcis: Vec<u16>,
+    /// LTE: DLL noise bandwidth (Hz, chapter Section 6.3). A cell's pseudoranges are held back
+    /// for its first `SETTLE_BANDWIDTH_PRODUCT / B` s of lock (1.4 s at the default 5 Hz),
+    /// while the loop pulls in from the acquisition's timing: the receiver's sigma is the
+    /// settled loop's and would understate the error before.
+    pub lte_dll_bandwidth_hz: f64,
 }
 
 impl LiveConfig {
@@ -180,6 +190,7 @@ impl LiveConfig {
             liveness_interval: DEFAULT_LIVENESS_INTERVAL,
             service_config: ServiceConfig::new(service),
             lte_neighbour_pcis: Vec::new(),
+            lte_dll_bandwidth_hz: DEFAULT_LTE_DLL_BANDWIDTH_HZ,
         }
     }
 
@@ -210,6 +221,13 @@ impl LiveConfig {
         }
         if self.stall_timeout.is_zero() || self.liveness_interval.is_zero() {
             anyhow::bail!("stall_timeout and liveness_interval must be > 0");
+        }
+        // Chapter eq. (41)'s loop: 2 B T_sub < 1 with T_sub one 10 ms frame.
+        if !(self.lte_dll_bandwidth_hz > 0.0 && self.lte_dll_bandwidth_hz < 50.0) {
+            anyhow::bail!(
+                "lte_dll_bandwidth_hz {} must be in (0, 50) Hz",
+                self.lte_dll_bandwidth_hz
+            );
         }
         if let Some(p) = self.lte_neighbour_pcis.iter().find(|&&p| p > 503) {
             anyhow::bail!("lte_neighbour_pcis: {p} is not a PCI (0..=503)");
@@ -320,7 +338,11 @@ enum Rx {
         /// Receiver label -> decoded PILOT_PN.
         labels: PnLabels,
     },
-    Lte(Box<LteReceiver>),
+    Lte {
+        rx: Box<LteReceiver>,
+        /// Lock time before a cell's pseudoranges are passed on (s).
+        settle_s: f64,
+    },
 }
 
 impl Rx {
@@ -339,10 +361,14 @@ impl Rx {
                 let mut c = LteReceiverConfig::new(fs);
                 c.pseudorange_rate_hz = 100.0; // every frame: interpolation over 10 ms
                 c.neighbour_pcis.clone_from(&cfg.lte_neighbour_pcis);
+                c.tracking.dll_bandwidth_hz = cfg.lte_dll_bandwidth_hz;
                 let rx = LteReceiver::new(c).with_context(|| {
                     format!("front end at {fs} Hz: the LTE receiver cannot run on it")
                 })?;
-                Self::Lte(Box::new(rx))
+                Self::Lte {
+                    rx: Box::new(rx),
+                    settle_s: SETTLE_BANDWIDTH_PRODUCT / cfg.lte_dll_bandwidth_hz,
+                }
             }
         })
     }
@@ -351,7 +377,7 @@ impl Rx {
     fn period_m(&self) -> f64 {
         match self {
             Self::Cdma { .. } => SPEED_OF_LIGHT_M_S * SHORT_CODE_LENGTH as f64 / CHIP_RATE_HZ,
-            Self::Lte(_) => SPEED_OF_LIGHT_M_S * 0.01,
+            Self::Lte { .. } => SPEED_OF_LIGHT_M_S * 0.01,
         }
     }
 
@@ -359,7 +385,7 @@ impl Rx {
     fn interval_s(&self) -> f64 {
         match self {
             Self::Cdma { .. } => SHORT_CODE_LENGTH as f64 / CHIP_RATE_HZ,
-            Self::Lte(_) => 0.01,
+            Self::Lte { .. } => 0.01,
         }
     }
 
@@ -367,7 +393,7 @@ impl Rx {
     fn alignment_ns(&self) -> i64 {
         match self {
             Self::Cdma { .. } => 2_000_000_000,
-            Self::Lte(_) => 10_000_000,
+            Self::Lte { .. } => 10_000_000,
         }
     }
 
@@ -389,17 +415,22 @@ impl Rx {
                     }
                 }
             }
-            Self::Lte(rx) => {
+            Self::Lte { rx, settle_s } => {
                 for e in rx.push(x).context("LTE receiver")? {
                     match e {
                         LteEvent::Lost { cell_id, .. } => out.push(RxOut::Lost(cell_id)),
+                        // The DLL is still pulling in.
+                        LteEvent::Pseudorange(p) if p.lock_time_s < *settle_s => {}
                         LteEvent::Pseudorange(p) => out.push(RxOut::Fix(
                             p.cell_id,
                             Meas {
                                 t_s: p.code_start_s,
                                 fix: ChannelFix {
                                     code: p.cell_id,
-                                    pseudorange_m: p.crs_pseudorange_m.unwrap_or(p.pseudorange_m),
+                                    // The tracked (SSS) pseudorange, whose sigma eq. (41)
+                                    // gives; the per-frame CRS correction is not smoothed
+                                    // and scatters several times that (issue 5 note).
+                                    pseudorange_m: p.pseudorange_m,
                                     sigma_m: p.sigma_m,
                                     cn0_db_hz: p.cn0_db_hz,
                                     doppler_hz: p.doppler_hz,
@@ -550,7 +581,7 @@ impl Run {
         let carrier_hz = self.center_frequency_hz.round() as u64;
         let system = match self.rx {
             Rx::Cdma { .. } => LiveSystem::Cdma,
-            Rx::Lte(_) => LiveSystem::Lte,
+            Rx::Lte { .. } => LiveSystem::Lte,
         };
         // The code epoch of the run's first sample (see the module).
         let align = self.rx.alignment_ns();

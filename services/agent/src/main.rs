@@ -58,6 +58,10 @@ struct Args {
     /// Live source: no block for this long degrades the agent's health (ms) [default: 1000].
     #[arg(long, value_name = "MS", env = "CELLNAV_FRONTEND_STALL_MS")]
     frontend_stall_ms: Option<u64>,
+    /// Live source, LTE: DLL noise bandwidth (Hz); a cell's pseudoranges wait 7 / B s of lock
+    /// [default: 5].
+    #[arg(long, value_name = "HZ", env = "CELLNAV_LTE_DLL_BANDWIDTH_HZ")]
+    lte_dll_bandwidth_hz: Option<f64>,
     /// Live source: the front end's --buffer-blocks (they must agree) [default: 8].
     #[arg(long, value_name = "N")]
     frontend_buffer_blocks: Option<usize>,
@@ -176,6 +180,10 @@ async fn main() -> anyhow::Result<()> {
         ),
         ("--frontend-format", args.frontend_format.is_some()),
         ("--epoch-rate", args.epoch_rate.is_some()),
+        (
+            "--lte-dll-bandwidth-hz",
+            args.lte_dll_bandwidth_hz.is_some(),
+        ),
         ("--frontend-stall-ms", args.frontend_stall_ms.is_some()),
         (
             "--frontend-buffer-blocks",
@@ -209,6 +217,9 @@ async fn main() -> anyhow::Result<()> {
             }
             if let Some(r) = args.epoch_rate {
                 live.epoch_rate_hz = r;
+            }
+            if let Some(b) = args.lte_dll_bandwidth_hz {
+                live.lte_dll_bandwidth_hz = b;
             }
             if let Some(ms) = args.frontend_stall_ms {
                 live.stall_timeout = std::time::Duration::from_millis(ms);

@@ -15,7 +15,9 @@
 //!   back, the three BTSs again, with the same accuracy.
 //!
 //! In-process: a lossy front end's sequence gap is counted and restarts the receiver; a block
-//! header that disagrees with the configuration degrades the health with the reason.
+//! header that disagrees with the configuration degrades the health with the reason; the LTE
+//! receiver on live blocks (a synthesised 1.4 MHz carrier) finds its cells and its
+//! pseudoranges match the simulator's.
 //!
 //! Every wait is on a condition with a deadline. Run:
 //! `cargo build -p cellnav-frontend && cargo test -p cellnav-agent --test live_source -- --nocapture`
@@ -36,7 +38,7 @@ use cellnav_frontend::{BlockMeta, IqPublisher, ServiceConfig};
 use cellnav_geo::SPEED_OF_LIGHT_M_S;
 use cellnav_proto::messages::PseudorangeEpoch;
 use cellnav_proto::{decode, keys};
-use cellnav_sim::signal::{CdmaSignalConfig, CdmaSignalSource};
+use cellnav_sim::signal::{CdmaSignalConfig, CdmaSignalSource, LteSignalConfig, LteSignalSource};
 use cellnav_sim::{Scenario, Simulator};
 use common::*;
 use num_complex::Complex32;
@@ -529,5 +531,146 @@ fn a_gap_restarts_the_receiver_and_a_bad_header_degrades_the_health() {
     }
     assert_eq!(stats.lock().expect("stats").refused_blocks, 1);
     drop(health); // the source ends at its next poll
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const LTE_SCENARIO: &str = include_str!("../../../scenarios/lte_near_far_signal.toml");
+/// The LTE carrier received (two eNodeBs, no system information needed to find them).
+const LTE_CARRIER_HZ: f64 = 739e6;
+/// LTE recording length (s): acquisition and `7 / B_n` s of lock (1.4 s at 5 Hz) with margin.
+const LTE_RECORDING_S: f64 = 4.0;
+
+/// The LTE receiver on live blocks, in process (the process-level plumbing is the CDMA test's
+/// above): the near-far scenario's 739 MHz carrier as its mapper receives it, published into
+/// iceoryx2 block by block at 1.92 Msps with sample 0 on the synthesis' frame epoch; the live
+/// source's epochs carry the carrier's cells by PCI, each pseudorange within `4 sigma + 10 m`
+/// of the simulator's noise-free one (modulo the 10 ms frame). The 10 m are the other cell of
+/// the carrier: its interference beats with the tracked one (measured: a +-15 m error swinging
+/// with a 0.8 s period, C/N0 estimates 38-45 dB-Hz, up to 8 sigma of eq. (41)), which the
+/// receiver's sigma does not model (issue 5).
+#[test]
+fn lte_receiver_on_live_blocks_finds_the_cells() {
+    let scenario =
+        Scenario::from_toml_str(LTE_SCENARIO, "lte_near_far_signal.toml").expect("scenario");
+    let mut synth_cfg = LteSignalConfig::new(RX_VEHICLE);
+    synth_cfg.carrier_hz = Some(LTE_CARRIER_HZ);
+    let mut synth = LteSignalSource::new(&scenario, &synth_cfg).expect("synthesis");
+    let fs = synth.sample_rate_hz();
+    let t0_s = synth.frame_epoch_offset_s();
+    let carrier_pcis: BTreeSet<u16> = synth
+        .transmitters()
+        .into_iter()
+        .map(|(_, pci)| pci)
+        .collect();
+    // Noise-free pseudoranges: scenario time (ms) -> PCI -> rho (m), at the 10 Hz epochs.
+    let sim = Simulator::noise_free(&scenario).expect("simulator");
+    let pci_of: Vec<(cellnav_sim::TxId, u16)> = sim
+        .transmitters()
+        .iter()
+        .filter_map(|t| Some((t.tx.clone(), t.pci?)))
+        .collect();
+    let truth: BTreeMap<i64, BTreeMap<u16, f64>> = sim
+        .take((LTE_RECORDING_S * 10.0) as usize + 1)
+        .map(|e| {
+            let v = e
+                .vehicles
+                .iter()
+                .find(|v| v.vehicle == RX_VEHICLE)
+                .expect("vehicle");
+            let prs = v
+                .pseudoranges
+                .iter()
+                .filter_map(|p| {
+                    let pci = pci_of.iter().find(|(tx, _)| *tx == p.tx)?.1;
+                    Some((pci, p.truth.noiseless_m()))
+                })
+                .collect();
+            ((e.t_s * 1000.0).round() as i64, prs)
+        })
+        .collect();
+
+    let (id, dir) = unique("lte");
+    let service_config = ServiceConfig::new(&format!("live-{id}"));
+    let mut cfg = LiveConfig::new(&service_config.service, LiveSystem::Lte);
+    cfg.service_config = service_config.clone();
+    cfg.sample_rate_hz = Some(fs);
+    cfg.center_frequency_hz = Some(LTE_CARRIER_HZ);
+    // The scenario's DLL bandwidth (the default's too).
+    cfg.lte_dll_bandwidth_hz = scenario.receiver.lte.b_n_hz;
+    let mut publisher = IqPublisher::new(&service_config).expect("publisher");
+    let src = LiveSource::new(cfg).expect("source");
+    let stats = src.stats();
+    let epochs = run_source(src);
+    // GPS time of sample 0: a whole number of frames plus the synthesis' frame epoch.
+    let start_ns: i64 = 1_400_000_000_000_000_000 + (t0_s * 1e9).round() as i64;
+    let blocks = (LTE_RECORDING_S * fs / synth.block_samples() as f64).round() as usize;
+    let mut buf = vec![Complex32::new(0.0, 0.0); synth.block_samples()];
+    let mut index = 0u64;
+    for k in 0..blocks {
+        synth.fill_block(&mut buf).expect("within the scenario");
+        let meta = BlockMeta {
+            first_sample_index: index,
+            timestamp_gps_ns: start_ns + (index as f64 / fs * 1e9).round() as i64,
+            sample_rate_hz: fs,
+            center_frequency_hz: LTE_CARRIER_HZ,
+            source_format: 1,
+        };
+        publisher.publish(&meta, &buf).expect("publish");
+        index += buf.len() as u64;
+        // Paced on the subscriber (the receiver is slower than the synthesis here); the epochs
+        // wait in the source's channel.
+        let deadline = std::time::Instant::now() + Duration::from_secs(60);
+        while stats.lock().expect("stats").blocks + 2 < k as u64 + 1 {
+            assert!(std::time::Instant::now() < deadline, "block {k} not taken");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+    let period_m = SPEED_OF_LIGHT_M_S * 0.01;
+    let mut found: BTreeMap<u16, usize> = BTreeMap::new();
+    let (mut checked, mut worst) = (0usize, 0.0f64);
+    let mut bad: Vec<String> = Vec::new();
+    let mut worst_m = 0.0f64;
+    let end_ns = start_ns + ((LTE_RECORDING_S - 0.2) * 1e9) as i64;
+    // Until the first epoch past the recording (or none for 30 s: the stream has ended).
+    while let Ok(e) = epochs.recv_timeout(Duration::from_secs(30)) {
+        if e.time_ns > end_ns {
+            break;
+        }
+        let t_s = (e.time_ns - start_ns) as f64 * 1e-9;
+        let a_ms = (e.time_ns - start_ns) / 100_000_000 * 100;
+        let frac = t_s * 10.0 - (a_ms / 100) as f64;
+        for m in &e.pseudoranges {
+            assert_eq!(m.tx.carrier_hz, LTE_CARRIER_HZ as u64);
+            let pci = m.tx.pci.expect("an LTE cell");
+            assert!(
+                carrier_pcis.contains(&pci),
+                "PCI {pci} is not on the carrier"
+            );
+            let (ra, rb) = (truth[&a_ms][&pci], truth[&(a_ms + 100)][&pci]);
+            let err = wrap_half_open(m.pseudorange_m - (ra + frac * (rb - ra)), period_m);
+            let tol = 4.0 * m.sigma_m + 10.0;
+            if err.abs() > tol {
+                bad.push(format!(
+                    "at {t_s:.2} s, PCI {pci}: error {err:.1} m > {tol:.1} m (sigma {:.1} m)",
+                    m.sigma_m
+                ));
+            }
+            worst_m = worst_m.max(err.abs());
+            worst = worst.max(err.abs() / m.sigma_m);
+            checked += 1;
+            *found.entry(pci).or_default() += 1;
+        }
+    }
+    eprintln!(
+        "LTE on live blocks: epochs per PCI {found:?} (carrier {carrier_pcis:?}); {checked} \
+         pseudoranges checked, worst |error| {worst_m:.1} m, worst |error| / sigma {worst:.2}"
+    );
+    assert!(bad.is_empty(), "{bad:?}");
+    assert!(
+        found.values().any(|&n| n >= 10),
+        "no cell in 10 epochs: {found:?}"
+    );
+    drop(epochs);
+    drop(publisher);
     let _ = std::fs::remove_dir_all(&dir);
 }
