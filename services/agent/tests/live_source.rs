@@ -95,16 +95,16 @@ fn write_recording(scenario: &Scenario, path: &Path) -> f64 {
     t0
 }
 
-/// Noise-free pseudoranges of the receiving vehicle: scenario time (ms) -> PN -> rho (m).
-fn truth(scenario: &Scenario) -> BTreeMap<i64, BTreeMap<u16, f64>> {
+/// Noise-free pseudoranges of the receiving vehicle over the first `seconds` at the
+/// scenario's 10 Hz epochs: scenario time (ms) -> code (PN offset or PCI) -> rho (m).
+fn truth(scenario: &Scenario, seconds: f64) -> BTreeMap<i64, BTreeMap<u16, f64>> {
     let sim = Simulator::noise_free(scenario).expect("simulator");
-    let pn_of: Vec<(cellnav_sim::TxId, u16)> = sim
+    let code_of: Vec<(cellnav_sim::TxId, u16)> = sim
         .transmitters()
         .iter()
-        .map(|t| (t.tx.clone(), t.pn_offset.expect("cdma")))
+        .filter_map(|t| Some((t.tx.clone(), t.pn_offset.or(t.pci)?)))
         .collect();
-    let epochs = (RECORDING_S * 10.0) as usize + 1;
-    sim.take(epochs)
+    sim.take((seconds * 10.0) as usize + 1)
         .map(|e| {
             let v = e
                 .vehicles
@@ -115,8 +115,8 @@ fn truth(scenario: &Scenario) -> BTreeMap<i64, BTreeMap<u16, f64>> {
                 .pseudoranges
                 .iter()
                 .filter_map(|p| {
-                    let pn = pn_of.iter().find(|(tx, _)| *tx == p.tx)?.1;
-                    Some((pn, p.truth.noiseless_m()))
+                    let code = code_of.iter().find(|(tx, _)| *tx == p.tx)?.1;
+                    Some((code, p.truth.noiseless_m()))
                 })
                 .collect();
             ((e.t_s * 1000.0).round() as i64, prs)
@@ -336,7 +336,7 @@ async fn two_agents_share_a_front_end_and_survive_its_kill() {
     let mut watch = Watch {
         fleet: fleet.clone(),
         run_start_ns: start_1,
-        truth: truth(&scenario),
+        truth: truth(&scenario, RECORDING_S),
         period_m: SPEED_OF_LIGHT_M_S * SHORT_CODE_LENGTH as f64 / CHIP_RATE_HZ,
         seen: BTreeMap::new(),
         worst_ratio: 0.0,
@@ -478,7 +478,8 @@ fn a_gap_restarts_the_receiver_and_a_bad_header_degrades_the_health() {
         index += 16_384;
         m
     };
-    // Blocks 0 and 1 fill the 2-block buffer before the source polls; 2..=4 are dropped.
+    // Blocks 0 and 1 fill the 2-block buffer; of 2..=4, those published before the worker's
+    // first poll are dropped.
     for _ in 0..5 {
         publisher.publish(&meta(FS), &block).expect("publish");
     }
@@ -501,12 +502,13 @@ fn a_gap_restarts_the_receiver_and_a_bad_header_degrades_the_health() {
         let before = blocks();
         wait("the block", &|| blocks() > before);
     }
+    // One gap (at most blocks 2..=4 dropped: how many depends on when the worker first
+    // polls), the receiver restarted once, and every block published either received or
+    // counted as missed.
     let s = stats.lock().expect("stats").clone();
-    assert_eq!(
-        (s.gaps, s.missed_blocks, s.receiver_runs),
-        (1, 3, 2),
-        "{s:?}"
-    );
+    assert_eq!((s.gaps, s.receiver_runs), (1, 2), "{s:?}");
+    assert!((1..=3).contains(&s.missed_blocks), "{s:?}");
+    assert_eq!(s.blocks + s.missed_blocks, 45, "{s:?}");
     assert_eq!(*health.borrow_and_update(), SourceHealth::Healthy);
     // Epochs on the 100 ms grid, empty (noise), after the receiver's start.
     let e = epochs
@@ -562,32 +564,7 @@ fn lte_receiver_on_live_blocks_finds_the_cells() {
         .into_iter()
         .map(|(_, pci)| pci)
         .collect();
-    // Noise-free pseudoranges: scenario time (ms) -> PCI -> rho (m), at the 10 Hz epochs.
-    let sim = Simulator::noise_free(&scenario).expect("simulator");
-    let pci_of: Vec<(cellnav_sim::TxId, u16)> = sim
-        .transmitters()
-        .iter()
-        .filter_map(|t| Some((t.tx.clone(), t.pci?)))
-        .collect();
-    let truth: BTreeMap<i64, BTreeMap<u16, f64>> = sim
-        .take((LTE_RECORDING_S * 10.0) as usize + 1)
-        .map(|e| {
-            let v = e
-                .vehicles
-                .iter()
-                .find(|v| v.vehicle == RX_VEHICLE)
-                .expect("vehicle");
-            let prs = v
-                .pseudoranges
-                .iter()
-                .filter_map(|p| {
-                    let pci = pci_of.iter().find(|(tx, _)| *tx == p.tx)?.1;
-                    Some((pci, p.truth.noiseless_m()))
-                })
-                .collect();
-            ((e.t_s * 1000.0).round() as i64, prs)
-        })
-        .collect();
+    let truth = truth(&scenario, LTE_RECORDING_S);
 
     let (id, dir) = unique("lte");
     let service_config = ServiceConfig::new(&format!("live-{id}"));
