@@ -23,7 +23,10 @@ use std::time::{Duration, Instant};
 use cellnav_geo::{EnuFrame, Geodetic, geodetic_to_ecef};
 use cellnav_service_common::http_client;
 use cellnav_sim::{Role, Scenario, Simulator};
-use common::{Procs, binary, free_port, root, spawn, wait_http};
+use common::{
+    Procs, RunTruth, binary, free_port, navigator_id, offline_wnls, root, run_truth, spawn,
+    tx_keys, wait_http,
+};
 
 const SCENARIO: &str = "scenarios/cdma_ground_5_4_2_signal.toml";
 /// Issue 4: the signal-level RMSE within 1.5x of the measurement-level simulation's.
@@ -177,58 +180,13 @@ async fn signal_level_5_4_2_through_the_services_matches_the_measurement_level()
     let sim = Simulator::new(&scenario).expect("simulator");
     let frame: EnuFrame = *sim.frame();
     let start_ns = sim.start_time().0;
-    let id = scenario
-        .vehicles
-        .iter()
-        .find(|v| v.role == Role::Navigator)
-        .map(|v| v.id.clone())
-        .expect("a navigator");
-    let tx_keys: Vec<String> = sim
-        .transmitters()
-        .iter()
-        .map(|t| {
-            format!(
-                "cdma-{}-pn{}",
-                t.carrier_hz.round() as u64,
-                t.pn_offset.expect("cdma")
-            )
-        })
-        .collect();
-    let mut truth: BTreeMap<i64, [f64; 3]> = BTreeMap::new();
-    let mut clocks: BTreeMap<String, BTreeMap<i64, f64>> = BTreeMap::new();
-    for e in sim {
-        if let Some(v) = e.vehicle(&id) {
-            truth.insert(e.time.0, v.truth.position_m);
-        }
-        for (t, key) in e.transmitters.iter().zip(&tx_keys) {
-            clocks
-                .entry(key.clone())
-                .or_default()
-                .insert(e.time.0, t.clock_bias_m);
-        }
-    }
-    let reference = cellnav_sim::offline::run(&scenario, &mut |_, _| {}).expect("offline run");
-    let offline = reference
-        .navigators
-        .iter()
-        .find(|n| n.vehicle == id)
-        .expect("offline navigator")
-        .methods
-        .iter()
-        .find(|m| m.method == "wnls")
-        .expect("wnls")
-        .clone();
-    // Offline errors by epoch (track times are seconds from the start).
-    let offline_sq: BTreeMap<i64, f64> = offline
-        .track
-        .iter()
-        .map(|p| {
-            let t = start_ns + (p.t_s * 1e9).round() as i64;
-            let e2 =
-                (p.estimate_m[0] - p.truth_m[0]).powi(2) + (p.estimate_m[1] - p.truth_m[1]).powi(2);
-            (t, e2)
-        })
-        .collect();
+    let id = navigator_id(&scenario);
+    let tx_keys = tx_keys(&sim);
+    let RunTruth {
+        positions: truth,
+        clocks,
+    } = run_truth(sim, &id, &tx_keys);
+    let (offline, offline_sq) = offline_wnls(&scenario, &id, start_ns);
 
     let warm_ns = start_ns + (WARM_S * 1e9) as i64;
     let last = *truth.keys().last().expect("epochs");

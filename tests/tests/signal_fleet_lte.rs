@@ -25,10 +25,9 @@ mod common;
 use std::time::{Duration, Instant};
 
 use cellnav_geo::{EnuFrame, Geodetic, geodetic_to_ecef};
-use cellnav_proto::ids::TransmitterId;
 use cellnav_service_common::http_client;
-use cellnav_sim::{Role, Scenario, Simulator};
-use common::run_signal_fleet;
+use cellnav_sim::Simulator;
+use common::{RunTruth, navigator_id, offline_wnls, run_signal_fleet, run_truth, tx_keys};
 
 const SCENARIO: &str = "scenarios/lte_ground_6_4_2_signal.toml";
 const SCENARIO_NEAR_FAR: &str = "scenarios/lte_near_far_signal.toml";
@@ -48,22 +47,6 @@ const MAX_CLOCK_RMSE_M: f64 = 4.0;
 const AGENT_DEADLINE_S: u64 = 600;
 /// The weak neighbour of the near-far scenario.
 const WEAK_PCI: u16 = 19;
-
-/// Wire keys of the scenario's transmitters, in simulator order.
-fn tx_keys(sim: &Simulator) -> Vec<String> {
-    sim.transmitters()
-        .iter()
-        .map(|t| TransmitterId::lte(t.carrier_hz.round() as u64, t.pci.expect("lte")).key())
-        .collect()
-}
-
-fn navigator_id(s: &Scenario) -> String {
-    s.vehicles
-        .iter()
-        .find(|v| v.role == Role::Navigator)
-        .map(|v| v.id.clone())
-        .expect("a navigator")
-}
 
 /// Waits until the navigator has a solution for `id` at or after `want_ns`.
 async fn wait_solution(port: u16, id: &str, want_ns: i64, logs: &std::path::Path) {
@@ -148,40 +131,11 @@ async fn signal_level_6_4_2_lte_through_the_services_matches_the_measurement_lev
     let start_ns = sim.start_time().0;
     let id = navigator_id(&scenario);
     let keys = tx_keys(&sim);
-    let mut truth: BTreeMap<i64, [f64; 3]> = BTreeMap::new();
-    let mut clocks: BTreeMap<String, BTreeMap<i64, f64>> = BTreeMap::new();
-    for e in sim {
-        if let Some(v) = e.vehicle(&id) {
-            truth.insert(e.time.0, v.truth.position_m);
-        }
-        for (t, key) in e.transmitters.iter().zip(&keys) {
-            clocks
-                .entry(key.clone())
-                .or_default()
-                .insert(e.time.0, t.clock_bias_m);
-        }
-    }
-    let reference = cellnav_sim::offline::run(&scenario, &mut |_, _| {}).expect("offline run");
-    let offline = reference
-        .navigators
-        .iter()
-        .find(|n| n.vehicle == id)
-        .expect("offline navigator")
-        .methods
-        .iter()
-        .find(|m| m.method == "wnls")
-        .expect("wnls")
-        .clone();
-    let offline_sq: BTreeMap<i64, f64> = offline
-        .track
-        .iter()
-        .map(|p| {
-            let t = start_ns + (p.t_s * 1e9).round() as i64;
-            let e2 =
-                (p.estimate_m[0] - p.truth_m[0]).powi(2) + (p.estimate_m[1] - p.truth_m[1]).powi(2);
-            (t, e2)
-        })
-        .collect();
+    let RunTruth {
+        positions: truth,
+        clocks,
+    } = run_truth(sim, &id, &keys);
+    let (offline, offline_sq) = offline_wnls(&scenario, &id, start_ns);
 
     let warm_ns = start_ns + (WARM_S * 1e9) as i64;
     let last = *truth.keys().last().expect("epochs");
@@ -326,15 +280,11 @@ async fn near_far_neighbour_from_sib4_reaches_the_navigator() {
         .find(|k| k.ends_with(&format!("-pci{WEAK_PCI}")))
         .expect("weak neighbour")
         .clone();
-    let mut truth: BTreeMap<i64, [f64; 3]> = BTreeMap::new();
-    let mut clocks: BTreeMap<i64, f64> = BTreeMap::new();
-    let weak_index = keys.iter().position(|k| *k == weak).expect("index");
-    for e in sim {
-        if let Some(v) = e.vehicle(&id) {
-            truth.insert(e.time.0, v.truth.position_m);
-        }
-        clocks.insert(e.time.0, e.transmitters[weak_index].clock_bias_m);
-    }
+    let RunTruth {
+        positions: truth,
+        mut clocks,
+    } = run_truth(sim, &id, &keys);
+    let clocks = clocks.remove(&weak).expect("the weak neighbour's clock");
     let last = *truth.keys().last().expect("epochs");
     wait_solution(fleet.navigator_http, &id, last - 100_000_000, &fleet.tmp).await;
 

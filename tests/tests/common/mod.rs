@@ -7,7 +7,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use std::collections::BTreeMap;
+
+use cellnav_proto::ids::TransmitterId;
 use cellnav_service_common::http_client;
+use cellnav_sim::{Role, Scenario, Simulator};
 
 /// The workspace root.
 pub fn root() -> PathBuf {
@@ -243,4 +247,87 @@ pub async fn run_signal_fleet(rel: &str, deadline_s: u64) -> Option<SignalFleet>
         mapper_http,
         agents_wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// The scenario's navigator (the vehicle the signal-level checks read back).
+pub fn navigator_id(s: &Scenario) -> String {
+    s.vehicles
+        .iter()
+        .find(|v| v.role == Role::Navigator)
+        .map(|v| v.id.clone())
+        .expect("a navigator")
+}
+
+/// Wire keys of the scenario's transmitters (PN offset or PCI), in simulator order.
+pub fn tx_keys(sim: &Simulator) -> Vec<String> {
+    sim.transmitters()
+        .iter()
+        .map(|t| {
+            let carrier = t.carrier_hz.round() as u64;
+            match (t.pn_offset, t.pci) {
+                (Some(pn), _) => TransmitterId::cdma(carrier, pn),
+                (None, pci) => TransmitterId::lte(carrier, pci.expect("a PN offset or a PCI")),
+            }
+            .key()
+        })
+        .collect()
+}
+
+/// The simulator's truth along a run, by epoch (GPS ns): `vehicle`'s position and each
+/// transmitter's clock bias (m) under its key of `keys` (simulator order).
+pub struct RunTruth {
+    pub positions: BTreeMap<i64, [f64; 3]>,
+    pub clocks: BTreeMap<String, BTreeMap<i64, f64>>,
+}
+
+/// Runs `sim` through and keeps [`RunTruth`].
+pub fn run_truth(sim: Simulator, vehicle: &str, keys: &[String]) -> RunTruth {
+    let mut truth = RunTruth {
+        positions: BTreeMap::new(),
+        clocks: BTreeMap::new(),
+    };
+    for e in sim {
+        if let Some(v) = e.vehicle(vehicle) {
+            truth.positions.insert(e.time.0, v.truth.position_m);
+        }
+        for (t, key) in e.transmitters.iter().zip(keys) {
+            truth
+                .clocks
+                .entry(key.clone())
+                .or_default()
+                .insert(e.time.0, t.clock_bias_m);
+        }
+    }
+    truth
+}
+
+/// The measurement-level offline WNLS of `vehicle` (the reference of the signal-level
+/// checks): its report, and its squared 2-D error by epoch (GPS ns; the track's times are
+/// seconds from `start_ns`).
+pub fn offline_wnls(
+    scenario: &Scenario,
+    vehicle: &str,
+    start_ns: i64,
+) -> (cellnav_sim::report::MethodReport, BTreeMap<i64, f64>) {
+    let reference = cellnav_sim::offline::run(scenario, &mut |_, _| {}).expect("offline run");
+    let wnls = reference
+        .navigators
+        .into_iter()
+        .find(|n| n.vehicle == vehicle)
+        .expect("offline navigator")
+        .methods
+        .into_iter()
+        .find(|m| m.method == "wnls")
+        .expect("wnls");
+    let sq = wnls
+        .track
+        .iter()
+        .map(|p| {
+            let t = start_ns + (p.t_s * 1e9).round() as i64;
+            let e2 =
+                (p.estimate_m[0] - p.truth_m[0]).powi(2) + (p.estimate_m[1] - p.truth_m[1]).powi(2);
+            (t, e2)
+        })
+        .collect();
+    (wnls, sq)
 }
