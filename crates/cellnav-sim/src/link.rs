@@ -90,6 +90,27 @@ impl LinkBudget {
     }
 }
 
+/// Subaccumulation interval of the LTE SSS C/N0 convention (s): `C T_sub / N0` is the SNR of
+/// one SSS correlation (`cellnav_lte::pseudorange`).
+pub const LTE_SSS_T_SUB_S: f64 = 10e-3;
+
+/// Subcarriers of one SSS correlation (TS 36.211 §6.11.2.2).
+pub const LTE_SSS_SUBCARRIERS: f64 = 62.0;
+
+/// The C/N0 (dB-Hz) of an LTE link at `cn0_db_hz` (against thermal noise) once the co-channel
+/// eNodeBs at `others_db_hz` (their own links' C/N0 at the same receiver) are counted as
+/// noise: `gamma / (1 + (T_sub / 62) sum gamma_j)`
+/// ([`crate::scenario::PropagationConfig::lte_co_channel_interference`]). Non-finite
+/// interferers are left out.
+pub fn co_channel_cn0_db_hz(cn0_db_hz: f64, others_db_hz: impl IntoIterator<Item = f64>) -> f64 {
+    let per_re: f64 = others_db_hz
+        .into_iter()
+        .filter(|c| c.is_finite())
+        .map(|c| 10f64.powf(c / 10.0) * LTE_SSS_T_SUB_S / LTE_SSS_SUBCARRIERS)
+        .sum();
+    cn0_db_hz - 10.0 * (1.0 + per_re).log10()
+}
+
 /// The code tracking loop of a link, which sets its pseudorange noise.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum RangingModel {
@@ -229,6 +250,26 @@ mod tests {
         let ratio = sss.sigma_m(60.0).expect("ok") / crs.sigma_m(60.0).expect("ok");
         assert!((ratio - 18e6 / 930e3).abs() < 1e-6, "{ratio}");
         assert_eq!(cdma.sigma_m(f64::NAN), None);
+    }
+
+    #[test]
+    fn co_channel_interference_lowers_cn0_by_the_interferers_resource_element_energy() {
+        assert_eq!(co_channel_cn0_db_hz(55.0, []), 55.0);
+        assert_eq!(co_channel_cn0_db_hz(55.0, [f64::NAN]), 55.0);
+        // An interferer at 62 / T_sub = 6200 (37.92 dB-Hz) puts one thermal-noise unit in every
+        // resource element: 3.01 dB.
+        let unit = 10.0 * (LTE_SSS_SUBCARRIERS / LTE_SSS_T_SUB_S).log10();
+        assert!((co_channel_cn0_db_hz(55.0, [unit]) - (55.0 - 10.0 * 2f64.log10())).abs() < 1e-9);
+        // A 60 dB-Hz interferer: 1 + 1e6 / 6200 = 162.3, 22.1 dB.
+        let d = 60.0 - co_channel_cn0_db_hz(60.0, [60.0]);
+        assert!(
+            (d - 10.0 * (1.0 + 1e6 / 6200.0f64).log10()).abs() < 1e-9,
+            "{d}"
+        );
+        // Interferers add in power.
+        let two = co_channel_cn0_db_hz(50.0, [45.0, 45.0]);
+        let one = co_channel_cn0_db_hz(50.0, [45.0 + 10.0 * 2f64.log10()]);
+        assert!((two - one).abs() < 1e-9);
     }
 
     #[test]

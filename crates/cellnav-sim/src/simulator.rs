@@ -4,7 +4,9 @@
 //! for every `k >= 0` with `t_k < duration_s` (the start is included, the end excluded; at
 //! least one epoch). Between epochs every clock steps by exactly `T` (chapter eq. 2) and
 //! every sector discrepancy by eq. (46). At each epoch, for every vehicle and transmitter,
-//! the link budget ([`crate::link`]) gives C/N0; links at or above the system's threshold
+//! the link budget ([`crate::link`]) gives C/N0 (with
+//! [`PropagationConfig::lte_co_channel_interference`], LTE links against thermal noise plus
+//! the other eNodeBs of their carrier); links at or above the system's threshold
 //! give a pseudorange (chapter eq. 3) with the DLL noise of eq. (17) / (41) and the
 //! multipath of [`crate::impairments`]. Mappers (and navigators given
 //! `gnss_available_until_s`) get a noisy GNSS fix at the GNSS epochs: `k = 0` and every
@@ -26,14 +28,15 @@ use crate::SimError;
 use crate::clocks::{ClockProcess, SectorBiasProcess};
 use crate::impairments::LinkImpairments;
 use crate::link::{
-    LinkBudget, RangingModel, azimuth_deg, doppler_hz, path_loss_db, range_and_rate, sector_gain_db,
+    LinkBudget, RangingModel, azimuth_deg, co_channel_cn0_db_hz, doppler_hz, path_loss_db,
+    range_and_rate, sector_gain_db,
 };
 use crate::measurement::{
     Epoch, GnssFix, Pseudorange, PseudorangeTruth, TransmitterInfo, TransmitterTruth, TxId,
     VehicleEpoch, VehicleTruth, to_array3, to_vector3,
 };
 use crate::rng::SimRng;
-use crate::scenario::{PropagationConfig, Role, Scenario};
+use crate::scenario::{PropagationConfig, Role, Scenario, System};
 use crate::trajectory::Trajectory;
 
 #[derive(Debug, Clone)]
@@ -202,28 +205,54 @@ impl Simulator {
             None
         };
 
-        let mut pseudoranges = Vec::new();
-        for (((info, model), link), tx) in infos.iter().zip(tx_models).zip(&mut v.links).zip(txs) {
-            let imp = link.sample(&state.position_m, step_s);
-            let tx_pos = to_vector3(&info.position_m);
-            let (range_m, rate_mps) =
-                range_and_rate(&state.position_m, &state.velocity_mps, &tx_pos);
-            let gain = match (info.azimuth_deg, info.beamwidth_deg) {
-                (Some(az), Some(bw)) => {
-                    sector_gain_db(azimuth_deg(&tx_pos, &state.position_m), az, bw)
+        // First every link's budget against thermal noise, then (with
+        // `lte_co_channel_interference`) the other eNodeBs of each LTE carrier as noise.
+        let links: Vec<_> = infos
+            .iter()
+            .zip(&mut v.links)
+            .map(|(info, link)| {
+                let imp = link.sample(&state.position_m, step_s);
+                let tx_pos = to_vector3(&info.position_m);
+                let (range_m, rate_mps) =
+                    range_and_rate(&state.position_m, &state.velocity_mps, &tx_pos);
+                let gain = match (info.azimuth_deg, info.beamwidth_deg) {
+                    (Some(az), Some(bw)) => {
+                        sector_gain_db(azimuth_deg(&tx_pos, &state.position_m), az, bw)
+                    }
+                    _ => 0.0,
+                };
+                let cn0_db_hz = LinkBudget {
+                    tx_power_dbm: info.tx_power_dbm,
+                    sector_gain_db: gain,
+                    rx_gain_db: v.antenna_gain_db,
+                    path_loss_db: path_loss_db(range_m, info.carrier_hz, prop.exponent),
+                    excess_loss_db: prop.excess_loss_db,
+                    shadowing_db: imp.shadowing_db,
+                    noise_figure_db,
                 }
-                _ => 0.0,
+                .cn0_db_hz();
+                (imp, range_m, rate_mps, cn0_db_hz)
+            })
+            .collect();
+        let mut pseudoranges = Vec::new();
+        for (i, (((info, model), &(imp, range_m, rate_mps, thermal_db_hz)), tx)) in
+            infos.iter().zip(tx_models).zip(&links).zip(txs).enumerate()
+        {
+            let cn0_db_hz = if prop.lte_co_channel_interference && info.system == System::Lte {
+                let others = infos
+                    .iter()
+                    .zip(&links)
+                    .enumerate()
+                    .filter(|&(j, (o, _))| {
+                        j != i
+                            && o.system == System::Lte
+                            && (o.carrier_hz - info.carrier_hz).abs() < 1.0
+                    })
+                    .map(|(_, (_, l))| l.3);
+                co_channel_cn0_db_hz(thermal_db_hz, others)
+            } else {
+                thermal_db_hz
             };
-            let cn0_db_hz = LinkBudget {
-                tx_power_dbm: info.tx_power_dbm,
-                sector_gain_db: gain,
-                rx_gain_db: v.antenna_gain_db,
-                path_loss_db: path_loss_db(range_m, info.carrier_hz, prop.exponent),
-                excess_loss_db: prop.excess_loss_db,
-                shadowing_db: imp.shadowing_db,
-                noise_figure_db,
-            }
-            .cn0_db_hz();
             // NaN C/N0 fails the comparison and drops the link too.
             if cn0_db_hz.is_nan() || cn0_db_hz < model.cn0_min_db_hz {
                 continue;

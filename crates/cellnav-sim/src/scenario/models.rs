@@ -133,6 +133,21 @@ pub struct PropagationConfig {
     /// receiver moves (Gudmundson, Electronics Letters 27(23), 1991). Default 50 m (3GPP
     /// TR 36.814 Table B.1.2.1-1, urban macro).
     pub shadowing_decorrelation_m: f64,
+    /// Model the co-channel interference of a frequency-reuse-1 LTE network at full load
+    /// explicitly (chapter Section 6.3: "the frequency reuse factor in LTE systems is set to be
+    /// one, which results in high interference from neighboring cells"; eq. (41)'s
+    /// `sigma_IQ^2` is the interference-plus-noise variance). Every other eNodeB on the same
+    /// carrier fills every resource element with the energy of its own link budget, which an
+    /// SSS correlation sees as noise: in the SSS convention of `cellnav_lte::pseudorange`
+    /// (`C T_sub / N0` the SNR of one 62-subcarrier correlation, every resource element of a
+    /// cell at the same energy) a resource element of eNodeB `j` carries `gamma_j T_sub / 62`
+    /// times the thermal noise, so link `i` is at
+    /// `gamma_eff,i = gamma_i / (1 + (T_sub / 62) sum_{j != i} gamma_j)`
+    /// ([`crate::link::co_channel_cn0_db_hz`]), which sets eq. (41)'s sigma and the tracking
+    /// threshold. This is what the signal-level synthesis (`crate::signal`, every resource
+    /// element filled) produces. Default false: the excess loss lumps the interference for the
+    /// measurement-level replications of the chapter's experiments.
+    pub lte_co_channel_interference: bool,
 }
 
 impl Default for PropagationConfig {
@@ -142,6 +157,7 @@ impl Default for PropagationConfig {
             excess_loss_db: 57.0,
             shadowing_sigma_db: 0.0,
             shadowing_decorrelation_m: 50.0,
+            lte_co_channel_interference: false,
         }
     }
 }

@@ -126,6 +126,9 @@ impl TruthModel {
         copy.duration_s = scenario.duration_s + 2.0 * period_s;
         copy.receiver.cdma.cn0_min_db_hz = LINK_CN0_FLOOR_DB_HZ;
         copy.receiver.lte.cn0_min_db_hz = LINK_CN0_FLOOR_DB_HZ;
+        // The synthesis scales every link to its C/N0 against thermal noise; co-channel
+        // interference, where the scenario models it, is then in the samples themselves.
+        copy.propagation.lte_co_channel_interference = false;
         let sim = Simulator::noise_free(&copy)?;
         let v = scenario
             .vehicles
