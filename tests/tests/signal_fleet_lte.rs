@@ -4,7 +4,7 @@
 //! ([`common::run_signal_fleet`]); every vehicle's baseband is synthesised and run through the
 //! LTE receiver inside its agent.
 //!
-//! - `scenarios/lte_ground_6_4_2_signal.toml` (the chapter's Section 6.4.2, first 40 s, both
+//! - `scenarios/lte_ground_6_4_2_signal.toml` (the chapter's Section 6.4.2, first 20 s, both
 //!   carriers at 1.92 Msps): the navigator's WNLS 2-D RMSE against the simulator's truth
 //!   within [`MAX_RMSE_RATIO`] of the measurement-level offline pipeline's
 //!   (`cellnav_sim::offline`) for the same scenario and seed, over the same epochs; solutions
@@ -105,16 +105,11 @@ async fn clock_errors(port: u16, key: &str, truth: &BTreeMap<i64, f64>, from_ns:
         .unwrap_or_default()
 }
 
-// Missed, reported: in a run of the same processes by hand (the binaries of this tree, 20 s of
-// the scenario, agents 8.7x slower than real time on two shared cores) the navigator's
-// signal-level WNLS 2-D RMSE was 33.0 m over 180 epochs against the measurement level's
-// 1.18 m over the same epochs (ratio 28). The synthesis fills every resource element of every
-// cell (a fully loaded network), so at 1.92 Msps each cell's central 6 RB are co-channel
-// interference to the others: the receivers estimate 27-43 dB-Hz for links the
-// measurement-level model (thermal noise only) puts at 51-66 dB-Hz, their eq. (41) sigmas are
-// 2-14 m instead of 0.1-0.4 m, and two of the six eNodeBs are not found. The assertion is
-// kept; run with `-- --ignored`.
-#[ignore = "measured: signal-level WNLS 2-D RMSE 33.0 m vs measurement level 1.18 m (28x, target 1.5x): co-channel interference of fully loaded cells, see the comment"]
+// The synthesis fills every resource element of every eNodeB (a fully loaded network whose
+// eNodeBs are synchronised to GPS), so each cell's SSS coincides with every other cell's; the
+// receivers cancel the sync symbols of the cells they track (`cellnav_lte::sync_cancel`), which
+// is what lets the measurement level's thermal-noise model describe them (without it: 33 m
+// against 1.18 m, the static mapper's errors wandering with the SSS cross-interference).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signal_level_6_4_2_lte_through_the_services_matches_the_measurement_level() {
     let Some(fleet) = run_signal_fleet(SCENARIO, AGENT_DEADLINE_S).await else {
@@ -220,8 +215,15 @@ async fn signal_level_6_4_2_lte_through_the_services_matches_the_measurement_lev
             per_bts.push((key.clone(), d));
         }
     }
+    // The mapper's GNSS epochs after the warm-up: nearly every one has an estimate.
+    let gnss_period_ns = (1e9 / scenario.gnss_rate_hz).round() as i64;
+    let gnss_epochs = truth
+        .keys()
+        .filter(|&&t| t >= warm_ns && (t - start_ns) % gnss_period_ns == 0)
+        .count();
+    let want = (MIN_SOLVED_SHARE * gnss_epochs as f64).floor() as usize;
     assert!(
-        per_bts.len() >= 5 && per_bts.iter().all(|(_, d)| d.len() >= 20),
+        per_bts.len() >= 5 && per_bts.iter().all(|(_, d)| d.len() >= want),
         "clock estimates per eNodeB: {:?}",
         per_bts
             .iter()

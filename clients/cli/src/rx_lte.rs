@@ -43,8 +43,8 @@ impl PseudorangeSink {
         if format == RxOutputFormat::Csv {
             writeln!(
                 sink.out,
-                "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,cn0_db_hz,doppler_hz,\
-                 lock_time_s"
+                "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,crs_sigma_m,cn0_db_hz,\
+                 doppler_hz,lock_time_s"
             )
             .with_context(|| format!("writing {}", path.display()))?;
         }
@@ -55,13 +55,14 @@ impl PseudorangeSink {
         let r = match self.format {
             RxOutputFormat::Csv => writeln!(
                 self.out,
-                "{},{:.12},{:.4},{:.4},{},{:.2},{:.3},{:.2}",
+                "{},{:.12},{:.4},{:.4},{},{},{:.2},{:.3},{:.2}",
                 p.cell_id,
                 p.code_start_s,
                 p.pseudorange_m,
                 p.sigma_m,
                 p.crs_pseudorange_m
                     .map_or(String::new(), |v| format!("{v:.4}")),
+                p.crs_sigma_m.map_or(String::new(), |v| format!("{v:.4}")),
                 p.cn0_db_hz,
                 p.doppler_hz,
                 p.lock_time_s
@@ -73,6 +74,7 @@ impl PseudorangeSink {
                     "pseudorange_m": p.pseudorange_m,
                     "sigma_m": p.sigma_m,
                     "crs_pseudorange_m": p.crs_pseudorange_m,
+                    "crs_sigma_m": p.crs_sigma_m,
                     "cn0_db_hz": p.cn0_db_hz,
                     "doppler_hz": p.doppler_hz,
                     "lock_time_s": p.lock_time_s,

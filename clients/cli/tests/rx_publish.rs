@@ -474,7 +474,7 @@ async fn lte_recording_pseudoranges_arrive_as_a_mapper_agent_publishes_them() {
     eprintln!("{text}{}", stderr(&out));
     let rows = csv_rows(
         &csv,
-        "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,cn0_db_hz,doppler_hz,lock_time_s",
+        "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,crs_sigma_m,cn0_db_hz,doppler_hz,lock_time_s",
     );
     assert!(!rows.is_empty(), "no pseudorange in the CSV");
     // Every frame (100 Hz): epoch k at k * 10 ms takes the frame start nearest it.
@@ -516,7 +516,7 @@ async fn lte_recording_pseudoranges_arrive_as_a_mapper_agent_publishes_them() {
                 .unwrap_or_else(|| panic!("epoch {i}: no {}", tx.key()));
             // The SSS pseudorange carried from its frame start to t_k with the Doppler, up
             // to whole frames.
-            let carried = r[2] - lambda * r[6] * (t_k - r[1]);
+            let carried = r[2] - lambda * r[7] * (t_k - r[1]);
             assert!(
                 wrap(m.pseudorange_m - carried, p).abs() < 1e-3,
                 "{}: {} vs {carried}",
@@ -525,10 +525,10 @@ async fn lte_recording_pseudoranges_arrive_as_a_mapper_agent_publishes_them() {
             );
             assert!(m.pseudorange_m.abs() <= p / 2.0, "{m:?}");
             assert!((m.sigma_m - r[3]).abs() < 1e-4, "{m:?} {r:?}");
-            assert!((m.cn0_db_hz - r[5]).abs() < 1e-2, "{m:?} {r:?}");
-            assert!((m.doppler_hz - r[6]).abs() < 1e-3, "{m:?} {r:?}");
+            assert!((m.cn0_db_hz - r[6]).abs() < 1e-2, "{m:?} {r:?}");
+            assert!((m.doppler_hz - r[7]).abs() < 1e-3, "{m:?} {r:?}");
             assert!(
-                (m.lock_time_s - (r[7] + t_k - r[1]).max(0.0)).abs() < 1e-2,
+                (m.lock_time_s - (r[8] + t_k - r[1]).max(0.0)).abs() < 1e-2,
                 "{m:?} {r:?}"
             );
         }
@@ -629,7 +629,7 @@ async fn two_lte_cells_share_epochs_on_one_branch() {
     eprintln!("{}{}", stdout(&out), stderr(&out));
     let rows = csv_rows(
         &csv,
-        "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,cn0_db_hz,doppler_hz,lock_time_s",
+        "pci,code_start_s,pseudorange_m,sigma_m,crs_pseudorange_m,crs_sigma_m,cn0_db_hz,doppler_hz,lock_time_s",
     );
     let mut slots: BTreeMap<i64, usize> = BTreeMap::new();
     for r in &rows {

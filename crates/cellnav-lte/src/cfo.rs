@@ -106,25 +106,11 @@ pub fn wrap_hz(f: f64, period_hz: f64) -> f64 {
 #[allow(clippy::needless_range_loop)] // index loops mirror the standard's formulas
 mod tests {
     use super::*;
-    use crate::frame::DuplexMode;
-    use crate::mib::{Mib, PhichDuration, PhichResource};
-    use crate::ofdm::{Bandwidth, CyclicPrefix};
+    use crate::ofdm::CyclicPrefix;
     use crate::transmitter::{CellConfig, build_frame, modulate_frame};
 
     fn frame(cp: CyclicPrefix) -> Vec<Complex32> {
-        let cfg = CellConfig {
-            cell_id: 42,
-            cp,
-            duplex: DuplexMode::Fdd,
-            n_ports: 1,
-            mib: Mib::new(
-                Bandwidth::Mhz1_4,
-                PhichDuration::Normal,
-                PhichResource::One,
-                0,
-            )
-            .unwrap(),
-        };
+        let cfg = CellConfig::fdd_1_4_mhz(42, cp, 1).unwrap();
         let g = build_frame(&cfg, 0).unwrap();
         modulate_frame(&g, 6, 128, cp).unwrap().remove(0)
     }

@@ -141,3 +141,51 @@ pub(crate) fn pss_pair_cfo(y: &[Complex32], lag: usize, n_id_2: u8, ofdm: &Ofdm)
     let dt = HALF_FRAME as f64 / crate::cell_search::ACQ_RATE_HZ;
     Some(s.im.atan2(s.re) as f64 / (2.0 * std::f64::consts::PI * dt))
 }
+
+/// The frame start of `cell` in `x` (samples at `fft_size * 15 kHz`, `cell.frame_start`
+/// relative to `x`) moved to the integer lag within `+-(CP + 2)` samples that maximises the
+/// cell's own SSS energy, `sum_j |sum_k Y_j(k) d_j(k)|^2` over every SSS (subframes 0 and 5) in
+/// `x` with the cell's CFO removed. The acquisition takes the timing from the PSS, which a cell
+/// shares with every cell of its root `N_ID^(2)`: a same-root neighbour a few samples away
+/// (eNodeBs synchronised to GPS arrive within microseconds) can lend it its own PSS lag, while
+/// the SSS is the cell's alone. Returns `cell.frame_start` unchanged when no SSS fits.
+pub(crate) fn refine_frame_start_by_sss(
+    x: &[Complex32],
+    fft_size: usize,
+    cell: &crate::cell_search::CellSearchResult,
+) -> Result<i64, LteError> {
+    use crate::frame::sss_symbols;
+    let ofdm = Ofdm::new(fft_size, 6, cell.cp)?;
+    let timing = FrameTiming::new(fft_size, cell.cp)?;
+    let fs = fft_size as f64 * crate::ofdm::SUBCARRIER_SPACING_HZ;
+    let frame = 150 * fft_size as i64;
+    let y = crate::cfo::mix(x, -cell.cfo_hz, fs);
+    let ks: Vec<usize> = (0..62).map(|i| pss_subcarrier(i, 6)).collect();
+    let syms = sss_symbols(cell.duplex, cell.cp);
+    let seqs = [
+        sss_sequence(cell.n_id_1, cell.n_id_2, SssSubframe::Zero)?,
+        sss_sequence(cell.n_id_1, cell.n_id_2, SssSubframe::Five)?,
+    ];
+    let reach = (timing.cp_len(syms[0].l) + 2) as i64;
+    let mut best = (f64::MIN, 0i64);
+    for delta in -reach..=reach {
+        let mut energy = 0.0f64;
+        let mut any = false;
+        for (s, seq) in syms.iter().zip(&seqs) {
+            // Every frame's copy of this SSS that lies in x.
+            let u0 = (cell.frame_start + delta + timing.useful_start(*s) as i64).rem_euclid(frame);
+            let mut u = u0;
+            while u + fft_size as i64 <= y.len() as i64 {
+                let v = ofdm.demodulate_symbol(&y[u as usize..u as usize + fft_size])?;
+                let c: Complex32 = ks.iter().zip(seq).map(|(&k, &d)| v[k] * d).sum();
+                energy += c.norm_sqr() as f64;
+                any = true;
+                u += frame;
+            }
+        }
+        if any && energy > best.0 {
+            best = (energy, delta);
+        }
+    }
+    Ok(cell.frame_start + best.1)
+}

@@ -31,7 +31,11 @@
 //! Receiver (chapter Figure 30):
 //! - [`cell_search`]: PSS FFT correlation over a CFO grid (chapter eqs. (20)-(21)), SSS, duplex
 //!   and CP detection, then MIB decoding.
-//! - `known_sss`: SSS detection of a known neighbour, summed over every 5 ms pair.
+//! - `known_sss`: SSS detection of a known neighbour, summed over every 5 ms pair, and its
+//!   frame start refined from its own SSS (a same-root PSS can lend it a wrong lag).
+//! - [`sync_cancel`]: the PSS and SSS of the cells already tracked, rebuilt from their loops'
+//!   timing and Doppler, fitted jointly by least squares and subtracted before another cell's
+//!   SSS is correlated or searched for (synchronised eNodeBs send them in the same symbols).
 //! - [`pss_search`]: the PSS correlation itself and the decimation to 1.92 Msps.
 //! - [`cfo`]: mixing, van de Beek CP estimator (chapter Section 6.2.1), split-correlation CFO.
 //! - [`channel_estimate`]: CRS channel estimates (chapter eq. (24)) and port coherence.
@@ -42,7 +46,8 @@
 //!   Section 6.2.3, eqs. (22)-(23)).
 //! - [`pseudorange`]: C/N0 from an untransmitted SSS, the eq. (41) standard deviation, the
 //!   CRS timing correction.
-//! - `channel`: one cell's tracking channel (loops, C/N0, loss, pseudoranges).
+//! - `channel`: one cell's tracking channel (loops, C/N0, loss, pseudoranges, the CRS timing
+//!   smoothed by a carrier-carried Hatch filter and fed back to where the CRS are read).
 //! - [`receiver`]: the streaming multi-cell receiver (search, MIB, one channel per cell,
 //!   neighbours by identity, events out).
 //!
@@ -112,6 +117,7 @@ pub mod receiver;
 pub mod si_broadcast;
 pub mod si_receiver;
 pub mod sss;
+pub mod sync_cancel;
 pub mod tracking;
 pub mod transmit_diversity;
 pub mod transmitter;

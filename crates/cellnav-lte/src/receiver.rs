@@ -49,13 +49,16 @@
 
 use crate::cell_search::{CellSearchConfig, CellSearchResult, decode_mib, search_known_cell};
 use crate::cfo::mix;
+use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
 use crate::crs_detect::{CrsReport, detect_from_crs};
 use crate::error::{LteError, invalid};
 use crate::frame::{FrameTiming, pss_symbols};
+use crate::known_sss::refine_frame_start_by_sss;
 use crate::numerology::{Bandwidth, SUBCARRIER_SPACING_HZ};
 use crate::pbch_rx::MibDecode;
 use crate::si_receiver::{SiState, SystemInfo, decode_si};
+use crate::sync_cancel::{SyncCanceller, SyncInterferer};
 use crate::tracking::{SssTracker, T_SUB_S, TrackingConfig};
 use cellnav_dsp::resample::Resampler;
 use num_complex::Complex32;
@@ -76,6 +79,16 @@ pub struct ReceiverConfig {
     pub tracking: TrackingConfig,
     /// Whether to add the CRS first-peak timing to the pseudoranges (default true).
     pub crs_timing: bool,
+    /// Time constant of the smoothing of the CRS-corrected code start time (s, default 1; 0:
+    /// this epoch's SSS time plus its `tau` alone): a Hatch filter carried from epoch to epoch
+    /// by the carrier (`tracking.carrier_hz` given) or else by the SSS loop. The smoothed
+    /// correction is fed back: the next epoch's CRS are read at the SSS loop's frame start plus
+    /// it (chapter Section 6.2.4: "the term tau gets added to t_s,k+1 in the SSS generator
+    /// block").
+    pub crs_smoothing_s: f64,
+    /// Cancel the PSS and SSS of the cells already tracked before correlating another cell's
+    /// SSS and before searching for more cells ([`crate::sync_cancel`]; default true).
+    pub cancel_sync: bool,
     /// A channel is dropped after `loss_epochs` consecutive frames below this C/N0 (default
     /// 20 dB-Hz: a prompt SNR of 0 dB per 10 ms correlation).
     pub loss_cn0_db_hz: f64,
@@ -100,6 +113,8 @@ impl ReceiverConfig {
             search: CellSearchConfig::default(),
             tracking: TrackingConfig::default(),
             crs_timing: true,
+            crs_smoothing_s: 1.0,
+            cancel_sync: true,
             loss_cn0_db_hz: 20.0,
             loss_epochs: 50,
             research_interval_s: 1.0,
@@ -141,8 +156,16 @@ pub struct PseudorangeEpoch {
     pub pseudorange_m: f64,
     /// Chapter eq. (41) standard deviation at the current C/N0, m.
     pub sigma_m: f64,
-    /// Pseudorange with the CRS timing correction `tau` added (chapter Section 6.2.4), m.
+    /// CRS-aided pseudorange: `c` times the smoothed CRS-corrected code start time (chapter
+    /// Section 6.2.4, [`ReceiverConfig::crs_smoothing_s`]), m.
     pub crs_pseudorange_m: Option<f64>,
+    /// Standard deviation of `crs_pseudorange_m` (m): the scatter of the CRS-corrected times
+    /// about their prediction, reduced by the smoother's white-noise gain `sqrt(k / (2 - k))`
+    /// (`k` the smoothing gain per epoch).
+    pub crs_sigma_m: Option<f64>,
+    /// This epoch's own CRS correction `tau` before smoothing: the first-peak TOA minus the
+    /// SSS frame start, s.
+    pub crs_tau_s: Option<f64>,
     /// C/N0, dB-Hz.
     pub cn0_db_hz: f64,
     /// Doppler estimate, Hz.
@@ -223,6 +246,13 @@ impl LteReceiver {
                 "pseudorange_rate_hz",
                 cfg.pseudorange_rate_hz,
                 "0 < rate <= 100 Hz",
+            ));
+        }
+        if !(cfg.crs_smoothing_s.is_finite() && cfg.crs_smoothing_s >= 0.0) {
+            return Err(invalid(
+                "crs_smoothing_s",
+                cfg.crs_smoothing_s,
+                "finite and >= 0",
             ));
         }
         if !(cfg.si_decode_s.is_finite() && cfg.si_decode_s >= 0.0) {
@@ -347,17 +377,31 @@ impl LteReceiver {
             self.search_now = false;
             self.search(&mut events)?;
         }
-        for ch in &mut self.channels {
-            if ch.status.tracking {
-                track(
-                    ch,
-                    &self.buf,
-                    self.base,
-                    &self.cfg,
-                    self.epochs_per_output,
-                    &mut events,
-                )?;
+        let interferers = self.interferers();
+        for i in 0..self.channels.len() {
+            if !self.channels[i].status.tracking {
+                continue;
             }
+            let others = match &interferers {
+                Some(all) => {
+                    let rest: Vec<SyncInterferer> = all
+                        .iter()
+                        .filter(|(j, _)| *j != i)
+                        .map(|(_, c)| c.clone())
+                        .collect();
+                    Some(SyncCanceller::new(self.fft_size, &rest)?)
+                }
+                None => None,
+            };
+            track(
+                &mut self.channels[i],
+                &self.buf,
+                self.base,
+                &self.cfg,
+                self.epochs_per_output,
+                others.as_ref(),
+                &mut events,
+            )?;
         }
         self.system_information(&mut events);
         // Keep what the next tracking epochs (from a slot before the next frame start) and,
@@ -382,10 +426,45 @@ impl LteReceiver {
         Ok(events)
     }
 
+    /// The tracked cells whose sync symbols are cancelled ([`ReceiverConfig::cancel_sync`]),
+    /// with their channel index; `None` when cancellation is off.
+    fn interferers(&self) -> Option<Vec<(usize, SyncInterferer)>> {
+        self.cfg.cancel_sync.then(|| {
+            self.channels
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| c.status.tracking && c.epochs > 0)
+                .map(|(i, c)| {
+                    (
+                        i,
+                        SyncInterferer::new(
+                            &c.status.cell,
+                            c.tracker.frame_start_s(),
+                            c.tracker.doppler_hz(),
+                        ),
+                    )
+                })
+                .collect()
+        })
+    }
+
     fn search(&mut self, events: &mut Vec<ReceiverEvent>) -> Result<(), LteError> {
         let len = (SEARCH_FRAMES * self.frame_len()).min(self.buf.len());
         let s0 = self.base + self.buf.len() - len;
-        let x = &self.buf[self.buf.len() - len..];
+        // The stretch searched, without the sync symbols of the cells already tracked.
+        let cleaned;
+        let interferers = self.interferers().filter(|c| !c.is_empty());
+        let cleaned_stretch = interferers.is_some();
+        let x = match interferers {
+            None => &self.buf[self.buf.len() - len..],
+            Some(all) => {
+                let cells: Vec<SyncInterferer> = all.into_iter().map(|(_, c)| c).collect();
+                let mut copy = self.buf[self.buf.len() - len..].to_vec();
+                SyncCanceller::new(self.fft_size, &cells)?.cancel(&mut copy, s0)?;
+                cleaned = copy;
+                &cleaned[..]
+            }
+        };
         let half = self.frame_len() / 2;
         let mut targets: Vec<Option<u16>> = Vec::new();
         if self.channels.is_empty() {
@@ -394,9 +473,13 @@ impl LteReceiver {
         targets.extend(self.missing_neighbours().into_iter().map(Some));
         for target in targets {
             // PSS positions of the cells already tracked, relative to this stretch.
+            // PSS lags of tracked cells are kept out of the search only when their PSS is
+            // still in the stretch (cancellation off): a same-root neighbour within a few
+            // samples of one is then masked, otherwise found.
             let known: Vec<usize> = self
                 .channels
                 .iter()
+                .filter(|_| !cleaned_stretch)
                 .map(|c| {
                     let f = (c.tracker.frame_start_s() * self.rate_hz).round() as i64;
                     let pss = FrameTiming::new(self.fft_size, c.status.cell.cp)
@@ -426,6 +509,12 @@ impl LteReceiver {
                     continue;
                 }
             };
+            // A cell found by identity: its frame start from its own SSS, not the PSS lag
+            // (which a same-root cell can lend it).
+            let mut cell = cell;
+            if target.is_some() {
+                cell.frame_start = refine_frame_start_by_sss(x, self.fft_size, &cell)?;
+            }
             let mib = decode_mib(x, self.fft_size, &cell).ok();
             let crs = match mib {
                 Some(_) => None,
@@ -468,6 +557,8 @@ impl LteReceiver {
                 epochs: 0,
                 low_epochs: 0,
                 n_rb,
+                crs: CrsSmoother::default(),
+                last_output: None,
             });
         }
         Ok(())

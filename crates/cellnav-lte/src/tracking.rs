@@ -24,10 +24,11 @@
 use crate::cell_search::CellSearchResult;
 use crate::crs_timing::subcarrier_freq_hz;
 use crate::error::{LteError, invalid};
-use crate::frame::{FrameTiming, sss_symbols};
-use crate::ofdm::{Ofdm, SUBCARRIER_SPACING_HZ};
+use crate::frame::{DuplexMode, FrameTiming, sss_symbols};
+use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
 use crate::pss::pss_subcarrier;
 use crate::sss::{SssSubframe, sss_sequence};
+use crate::sync_cancel::{SyncCanceller, SyncInterferer};
 use cellnav_dsp::loop_filter::{DllFilter, FllAssistedPll, code_start_time_update};
 use num_complex::{Complex32, Complex64};
 
@@ -101,6 +102,41 @@ pub struct SssTracker {
     prev_prompt: Option<Complex64>,
     mean_power: Option<f64>,
     noise_var: Option<f64>,
+    n_id_1: u16,
+    n_id_2: u8,
+    duplex: DuplexMode,
+    cp: CyclicPrefix,
+}
+
+/// The SSS window start (stream sample) for an SSS whose useful part starts at `t_sss` with
+/// prefix `cp`, other cells' symbols nearby at `others` (useful start, prefix): inside every
+/// one's prefix when that is possible, so that each of them is a cyclic shift within the
+/// window (their cancelled sync symbols leave nothing, their data on other subcarriers stays
+/// orthogonal); otherwise `backoff` samples into our own prefix.
+fn window_start(t_sss: f64, cp: usize, backoff: usize, others: &[(f64, usize)]) -> usize {
+    let own = t_sss.floor() as usize - backoff;
+    // Integer starts w with u - cp <= w <= u for our symbol and every other one.
+    let mut lo = (t_sss - cp as f64).ceil();
+    let mut hi = t_sss.floor();
+    for &(u, c) in others {
+        lo = lo.max((u - c as f64).ceil());
+        hi = hi.min(u.floor());
+    }
+    if lo <= hi {
+        ((lo + hi) / 2.0).floor() as usize
+    } else {
+        own
+    }
+}
+
+#[cfg(test)]
+pub(crate) fn window_start_for_tests(
+    t_sss: f64,
+    cp: usize,
+    backoff: usize,
+    others: &[(f64, usize)],
+) -> usize {
+    window_start(t_sss, cp, backoff, others)
 }
 
 fn dsp(e: cellnav_dsp::DspError) -> LteError {
@@ -183,7 +219,23 @@ impl SssTracker {
             prev_prompt: None,
             mean_power: None,
             noise_var: None,
+            n_id_1: cell.n_id_1,
+            n_id_2: cell.n_id_2,
+            duplex: cell.duplex,
+            cp: cell.cp,
         })
+    }
+
+    /// This cell as [`crate::sync_cancel`] describes one (identity, frame start, Doppler).
+    pub fn as_interferer(&self) -> SyncInterferer {
+        SyncInterferer {
+            n_id_1: self.n_id_1,
+            n_id_2: self.n_id_2,
+            duplex: self.duplex,
+            cp: self.cp,
+            frame_start_s: self.frame_start_s,
+            doppler_hz: self.doppler_hz,
+        }
     }
 
     /// Current code (frame) start estimate, seconds from sample 0. Times the speed of light, a
@@ -237,6 +289,17 @@ impl SssTracker {
         samples: &[Complex32],
         offset: usize,
     ) -> Result<TrackingEpoch, LteError> {
+        self.update_cancelling(samples, offset, None)
+    }
+
+    /// [`SssTracker::update_at`] with the sync symbols of other tracked cells removed from
+    /// around the SSS window first ([`crate::sync_cancel`]).
+    pub fn update_cancelling(
+        &mut self,
+        samples: &[Complex32],
+        offset: usize,
+        others: Option<&SyncCanceller>,
+    ) -> Result<TrackingEpoch, LteError> {
         let fs = self.sample_rate_hz;
         let n = self.ofdm.fft_size();
         let backoff = self.ofdm.cp_len(1) / 4;
@@ -244,7 +307,15 @@ impl SssTracker {
             self.frame_start_s += T_SUB_S;
         }
         let t_sss = self.frame_start_s * fs + self.sss_offset as f64;
-        let n0 = t_sss.floor() as usize - backoff;
+        let n0 = match others.filter(|c| !c.is_empty()) {
+            None => t_sss.floor() as usize - backoff,
+            Some(c) => window_start(
+                t_sss,
+                self.ofdm.cp_len(1),
+                backoff,
+                &c.nearest_symbols(t_sss),
+            ),
+        };
         if n0 + n > offset + samples.len() {
             return Err(LteError::NotEnoughSamples {
                 stage: "SSS tracking",
@@ -253,7 +324,20 @@ impl SssTracker {
             });
         }
         let tau_p = (t_sss - n0 as f64) / fs;
-        let window = &samples[n0 - offset..n0 - offset + n];
+        let cleaned;
+        let window = match others.filter(|c| !c.is_empty()) {
+            None => &samples[n0 - offset..n0 - offset + n],
+            Some(c) => {
+                // The other cells' SSS and PSS symbols around this window, fitted over their
+                // own useful parts: two symbols either side suffice.
+                let a = n0.saturating_sub(2 * n).max(offset);
+                let b = (n0 + 3 * n).min(offset + samples.len());
+                let mut region = samples[a - offset..b - offset].to_vec();
+                c.cancel_keeping(&mut region, a, Some(&self.as_interferer()))?;
+                cleaned = region;
+                &cleaned[n0 - a..n0 - a + n]
+            }
+        };
         // Carrier NCO: phase advanced with the last Doppler over the time between windows.
         if let Some(prev) = self.last_window {
             let dt = (n0 as f64 - prev as f64) / fs;

@@ -10,8 +10,8 @@
 use crate::crs::{crs_elements, is_crs_re};
 use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, SLOTS_PER_FRAME, pss_symbols, sss_symbols};
-use crate::mib::Mib;
-use crate::ofdm::{CyclicPrefix, Ofdm};
+use crate::mib::{Mib, PhichDuration, PhichResource};
+use crate::ofdm::{Bandwidth, CyclicPrefix, Ofdm};
 use crate::pbch::{bch_encode, pbch_bits_per_frame, qpsk};
 use crate::pbch_mapping::{pbch_grid_subcarrier, pbch_resource_elements};
 use crate::pss::map_pss;
@@ -32,6 +32,25 @@ pub struct CellConfig {
     pub n_ports: usize,
     /// MIB content (its bandwidth sets the grid width).
     pub mib: Mib,
+}
+
+impl CellConfig {
+    /// A 1.4 MHz (6 RB) FDD cell `cell_id` with `n_ports` ports and cyclic prefix `cp`, its
+    /// MIB at PHICH duration normal, Ng = 1, SFN 0: the smallest cell, for tests and examples.
+    pub fn fdd_1_4_mhz(cell_id: u16, cp: CyclicPrefix, n_ports: usize) -> Result<Self, LteError> {
+        Ok(Self {
+            cell_id,
+            cp,
+            duplex: DuplexMode::Fdd,
+            n_ports,
+            mib: Mib::new(
+                Bandwidth::Mhz1_4,
+                PhichDuration::Normal,
+                PhichResource::One,
+                0,
+            )?,
+        })
+    }
 }
 
 /// Per-port resource grids of one frame: `grid[port][slot * N_symb + l][k]`.

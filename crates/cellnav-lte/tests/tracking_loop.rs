@@ -3,9 +3,7 @@
 
 use cellnav_lte::cell_search::{CellSearchConfig, search_cell};
 use cellnav_lte::cfo::mix;
-use cellnav_lte::frame::DuplexMode;
-use cellnav_lte::mib::{Mib, PhichDuration, PhichResource};
-use cellnav_lte::ofdm::{Bandwidth, CyclicPrefix};
+use cellnav_lte::ofdm::CyclicPrefix;
 use cellnav_lte::tracking::{SssTracker, TrackingConfig};
 use cellnav_lte::transmitter::{CellConfig, build_frame, modulate_frame};
 use num_complex::Complex32;
@@ -25,19 +23,7 @@ fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
 /// applied as a linear phase in the frequency domain over the whole, periodic, buffer), with a
 /// carrier offset and AWGN.
 fn signal(frames: usize, delay_samples: f64, cfo_hz: f64, snr_db: f64) -> Vec<Complex32> {
-    let cfg = CellConfig {
-        cell_id: 123,
-        cp: CyclicPrefix::Normal,
-        duplex: DuplexMode::Fdd,
-        n_ports: 1,
-        mib: Mib::new(
-            Bandwidth::Mhz1_4,
-            PhichDuration::Normal,
-            PhichResource::One,
-            0,
-        )
-        .unwrap(),
-    };
+    let cfg = CellConfig::fdd_1_4_mhz(123, CyclicPrefix::Normal, 1).unwrap();
     let mut x = Vec::new();
     for f in 0..frames {
         let g = build_frame(&cfg, f as u16).unwrap();

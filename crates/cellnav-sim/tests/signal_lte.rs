@@ -283,8 +283,11 @@ fn multipath_scene(channel: MultipathChannel) -> (LteSignalSource, LteReceiver) 
     let src = LteSignalSource::new(&s, &cfg).expect("source");
     let mut rc = ReceiverConfig::new(7.68e6);
     rc.pseudorange_rate_hz = 100.0;
+    // The receiver knows what it is tuned to: carrier-aided loops, and the CRS smoothing
+    // carried by the carrier.
     rc.tracking = TrackingConfig {
         dll_bandwidth_hz: 5.0,
+        carrier_hz: Some(1955e6),
         ..Default::default()
     };
     (src, LteReceiver::new(rc).expect("receiver"))
@@ -343,10 +346,12 @@ fn sss_and_crs_errors(channel: MultipathChannel, label: &str) -> (f64, f64, usiz
 }
 
 /// (c) Issue 5: in a simulated multipath channel the CRS first-peak timing error is at least
-/// 3x smaller than the SSS-only timing error. Two rays: the direct path and a reflection
-/// 1 dB weaker, 0.5 us (150 m) later, turning against it at 2 Hz (a specular reflector), so
-/// the SSS correlation (945 kHz) sees the sum of both within half a chip while the 4.5 MHz of
-/// CRS resolve them; the relative phase sweeps every value over the 1.5 s compared.
+/// 3x smaller than the SSS-only timing error (measured: SSS 61.3 m rms, CRS-aided 0.5 m with
+/// the carrier-carried smoothing; 21.7 m with the per-frame correction alone). Two rays: the
+/// direct path and a reflection 1 dB weaker, 0.5 us (150 m) later, turning against it at 2 Hz
+/// (a specular reflector), so the SSS correlation (945 kHz) sees the sum of both within half a
+/// chip while the 4.5 MHz of CRS resolve them; the relative phase sweeps every value over the
+/// 1.5 s compared.
 #[test]
 fn crs_first_peak_beats_sss_in_two_ray_multipath() {
     let ray = |delay_s: f64, power_db: f64, doppler_hz: f64| Tap {
@@ -365,14 +370,13 @@ fn crs_first_peak_beats_sss_in_two_ray_multipath() {
 }
 
 /// The same comparison on ETU (TS 36.101 Table B.2.1-4) with 5 Hz Rayleigh fading. It FAILS
-/// at this bandwidth (measured: SSS-only rms 61.8 m, CRS first-peak rms 67.4 m, ratio 0.9):
-/// the 4.5 MHz of CRS of a 5 MHz cell cannot resolve ETU's 0-230 ns cluster, and when that
-/// cluster fades the first peak above -6 dB is the 500 ns or 1.6 us tap. The same test on a
-/// 10 MHz cell at 15.36 Msps (9 MHz of CRS) measured SSS 62.0 m, CRS 30.0 m: ratio 2.1, still
-/// short of 3 (the CRS first peak lands inside the unresolved cluster, 22 m late on average).
-/// Kept, not weakened; run with `-- --ignored`.
+/// at this bandwidth: measured with the carrier-carried smoothing of the CRS timing, SSS-only
+/// rms 61.2 m, CRS first peak 29.5 m (mean 29.3 m, sd 3.4 m), ratio 2.1 (0.9 with the
+/// unsmoothed per-frame correction): the 4.5 MHz of CRS of a 5 MHz cell cannot resolve
+/// ETU's 0-230 ns cluster, so the first peak lands inside it, 29 m late on average; smoothing
+/// takes out the scatter, not that bias. Kept, not weakened; run with `-- --ignored`.
 #[test]
-#[ignore = "fails: CRS first peak is not 3x better than SSS on ETU at 5 MHz (ratio 0.9)"]
+#[ignore = "fails: CRS first peak is not 3x better than SSS on ETU at 5 MHz (ratio 2.1: a 29 m bias inside the unresolved 0-230 ns cluster)"]
 fn crs_first_peak_beats_sss_in_etu() {
     let channel = MultipathChannel {
         profile: DelayProfile::Etu,
@@ -383,4 +387,120 @@ fn crs_first_peak_beats_sss_in_etu() {
     let (sss, crs, n) = sss_and_crs_errors(channel, "ETU, Rayleigh 5 Hz");
     assert!(n >= 100, "{n} CRS corrections");
     assert!(sss >= 3.0 * crs, "SSS rms {sss:.2} m vs CRS rms {crs:.2} m");
+}
+
+/// One carrier of `scenarios/lte_ground_6_4_2_signal.toml` at one vehicle through the
+/// receiver (given the carrier's PCIs, SSS ranging, 5 Hz DLL), `cancel_sync` on or off; per
+/// cell: (PCI, the simulator's C/N0 with co-channel interference, the receiver's C/N0, settled
+/// epochs, error mean, error sd, mean eq. (41) sigma), the errors against the truth.
+fn six_cell_carrier(
+    s: &Scenario,
+    vehicle: &str,
+    carrier: f64,
+    cancel_sync: bool,
+) -> Vec<(u16, f64, f64, usize, f64, f64, f64)> {
+    let mut cfg = LteSignalConfig::new(vehicle);
+    cfg.sample_rate_hz = Some(1.92e6);
+    cfg.carrier_hz = Some(carrier);
+    let mut src = LteSignalSource::new(s, &cfg).expect("source");
+    let cells: Vec<u16> = src.transmitters().iter().map(|t| t.1).collect();
+    let mut rc = ReceiverConfig::new(src.sample_rate_hz());
+    rc.neighbour_pcis = cells.clone();
+    rc.pseudorange_rate_hz = 100.0;
+    rc.crs_timing = false;
+    rc.cancel_sync = cancel_sync;
+    rc.tracking = TrackingConfig {
+        dll_bandwidth_hz: 5.0,
+        ..Default::default()
+    };
+    let mut rx = LteReceiver::new(rc).expect("receiver");
+    let (events, truths, _) = run(&mut src, &mut rx, 400);
+    let t0_m = C * src.frame_epoch_offset_s();
+    let mut co = s.clone();
+    co.propagation.lte_co_channel_interference = true;
+    let sim: Vec<_> = Simulator::new(&co).expect("sim").take(40).collect();
+    let mut out = Vec::new();
+    for (tx, pci) in src.transmitters() {
+        let model: Vec<f64> = sim
+            .iter()
+            .filter_map(|e| {
+                let p = e
+                    .vehicle(vehicle)?
+                    .pseudoranges
+                    .iter()
+                    .find(|p| p.tx == tx)?;
+                Some(p.cn0_db_hz)
+            })
+            .collect();
+        let prs = pseudoranges(&events, pci);
+        let tail: Vec<_> = prs.iter().filter(|p| p.lock_time_s > 1.4).collect();
+        let errs: Vec<f64> = tail
+            .iter()
+            .map(|p| {
+                wrap(
+                    p.pseudorange_m - truth_m(&truths, pci, p.code_start_s, t0_m),
+                    FRAME_M,
+                )
+            })
+            .collect();
+        let (m, sd) = mean_sd(&errs);
+        let k = tail.len().max(1) as f64;
+        let sigma = tail.iter().map(|p| p.sigma_m).sum::<f64>() / k;
+        let cn0 = tail.iter().map(|p| p.cn0_db_hz).sum::<f64>() / k;
+        let model = model.iter().sum::<f64>() / model.len().max(1) as f64;
+        eprintln!(
+            "{vehicle} {:.0} MHz PCI {pci}, cancel_sync {cancel_sync}: simulator C/N0 {model:.1} \
+             dB-Hz with co-channel interference, receiver {cn0:.1} dB-Hz, {} settled epochs; \
+             error mean {m:.2} m, sd {sd:.2} m, eq. (41) sigma {sigma:.2} m",
+            carrier / 1e6,
+            tail.len()
+        );
+        out.push((pci, model, cn0, tail.len(), m, sd, sigma));
+    }
+    out
+}
+
+/// The six eNodeBs of the 6.4.2 signal-level scenario, both carriers, both vehicles (eNodeBs
+/// synchronised to GPS: every cell's PSS and SSS in the same symbols as the others').
+///
+/// - With the sync symbols of tracked cells cancelled (`cancel_sync`, the default): every
+///   cell found and settled, each cell's errors unbiased (mean within 1 m) with a spread
+///   within 1.5x its eq. (41) sigma.
+/// - Without: the measurement level's co-channel model
+///   (`[propagation] lte_co_channel_interference`) against the receiver's C/N0 (its
+///   interference-plus-noise from the untransmitted SSS): within 3 dB on average over the
+///   cells found, 8 dB for each (the interference beats with the tracked cell at their
+///   Doppler difference, so single cells swing; measured: -6.4 ... +6.3 dB).
+#[test]
+fn six_synchronised_enodebs_with_and_without_sync_cancellation() {
+    let text = include_str!("../../../scenarios/lte_ground_6_4_2_signal.toml");
+    let s = Scenario::from_toml_str(text, "lte_ground_6_4_2_signal.toml").expect("valid");
+    let mut diffs = Vec::new();
+    for vehicle in ["mapper", "car"] {
+        for carrier in [1955e6, 739e6] {
+            for (pci, _, _, n, m, sd, sigma) in six_cell_carrier(&s, vehicle, carrier, true) {
+                assert!(n >= 150, "{vehicle} PCI {pci}: {n} settled epochs");
+                assert!(m.abs() < 1.0, "{vehicle} PCI {pci}: mean error {m:.2} m");
+                assert!(
+                    sd < 1.5 * sigma,
+                    "{vehicle} PCI {pci}: sd {sd:.2} m, eq. (41) sigma {sigma:.2} m"
+                );
+            }
+            for (pci, model, cn0, n, ..) in six_cell_carrier(&s, vehicle, carrier, false) {
+                if n > 0 {
+                    assert!(
+                        (cn0 - model).abs() < 8.0,
+                        "{vehicle} PCI {pci}: receiver {cn0:.1} dB-Hz, model {model:.1} dB-Hz"
+                    );
+                    diffs.push(cn0 - model);
+                }
+            }
+        }
+    }
+    let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+    eprintln!(
+        "without cancellation: receiver minus co-channel model C/N0 {mean:.2} dB on average over {} cells",
+        diffs.len()
+    );
+    assert!(diffs.len() >= 8 && mean.abs() < 3.0, "{diffs:?}");
 }

@@ -191,12 +191,16 @@ fn check_vehicle(
          budget; worst absolute at {worst_abs:.2} of its budget",
         sigmas.iter().sum::<f64>() / sigmas.len().max(1) as f64
     );
-    // One common offset for the whole run (no frame jump).
+    // One common offset for the whole run: within the budgets' scale when they are asserted;
+    // otherwise (interference measured, not bounded) at least no frame or sample slip (a
+    // sample is 156 m at 1.92 Msps).
     let vals: Vec<f64> = offsets.values().copied().collect();
     if !vals.is_empty() {
         let spread = vals.iter().fold(f64::MIN, |a, &b| a.max(b))
             - vals.iter().fold(f64::MAX, |a, &b| a.min(b));
-        assert!(spread < 10.0, "{vehicle}: common offset spread {spread} m");
+        eprintln!("{vehicle}: common offset spread {spread:.2} m");
+        let bound = if strict { 10.0 } else { 100.0 };
+        assert!(spread < bound, "{vehicle}: common offset spread {spread} m");
     }
     (offsets, first_seen)
 }
@@ -212,7 +216,6 @@ fn scenario_6_4_2() -> Scenario {
 /// 6.4.2, 4 s: pairwise differences and absolute values within budget on both vehicles;
 /// then the navigator's 2-D WNLS with the mapper's offset BTS clocks lands on the truth.
 #[test]
-#[ignore = "measured: fails its sanity checks on interference-limited links (pci232: eq. (41) sigma 33 m, receiver C/N0 20.6 dB-Hz for a 51+ dB-Hz link); see the report"]
 fn lte_6_4_2_epochs_match_the_truth_and_the_offset_cancels() {
     const EPOCHS: usize = 40;
     let s = scenario_6_4_2();
@@ -225,13 +228,13 @@ fn lte_6_4_2_epochs_match_the_truth_and_the_offset_cancels() {
     let (car, ..) = run(SignalSource::new(&s, "car").expect("lte"), "car", EPOCHS);
     let (off_m, seen_m) = check_vehicle("mapper", &mapper, &truth, t0_m, p_m, true);
     let (off_n, seen_n) = check_vehicle("car", &car, &truth, t0_m, p_m, true);
-    // At least four of the six eNodeBs, on both carriers, on each vehicle within 3.5 s
-    // (acquisition of the strongest cell per carrier on the first frames, the others by
-    // identity 1 s later, then the 1.4 s of DLL warm-up the front end holds them back). Not
-    // all six: every resource element of every cell carries energy, so at 1.92 Msps each cell
-    // is interference to the others (receiver C/N0 estimates of 27-43 dB-Hz for links of
-    // 51-66 dB-Hz), and the identity search misses the weakest (measured: enb489, which also
-    // shares its PSS root with enb216, and enb152 on the car).
+    // All six eNodeBs on each vehicle within 3.5 s (acquisition of the strongest cell per
+    // carrier on the first frames, the others by identity 1 s later, then the 1.4 s of DLL
+    // warm-up the front end holds them back). Every resource element of every cell carries
+    // energy and the eNodeBs are synchronised, so every cell's SSS falls on the others': the
+    // receiver cancels the sync symbols of the cells it tracks (`cellnav_lte::sync_cancel`;
+    // without it the receiver estimated 27-43 dB-Hz for links of 51-66 dB-Hz and missed
+    // enb489, which shares its PSS root with enb216 and arrives within 3 us of it).
     let keys = keys_by_pci(&s);
     for (vehicle, seen) in [("mapper", &seen_m), ("car", &seen_n)] {
         let early: Vec<&String> = seen
@@ -242,9 +245,7 @@ fn lte_6_4_2_epochs_match_the_truth_and_the_offset_cancels() {
         let missing: Vec<&String> = keys.values().filter(|k| !seen.contains_key(*k)).collect();
         eprintln!("{vehicle}: not tracked {missing:?}");
         assert!(
-            early.len() >= 4
-                && early.iter().any(|k| k.starts_with("lte-1955000000"))
-                && early.iter().any(|k| k.starts_with("lte-739000000")),
+            missing.is_empty() && early.len() == keys.len(),
             "{vehicle}: {seen:?}"
         );
     }
@@ -331,11 +332,11 @@ const SERVING_PCI: u16 = 101;
 const WEAK_PCI: u16 = 19;
 
 /// Issue 6: the weak neighbour, found only through the serving cell's SIB4, is tracked and
-/// ranged; without SI decoding it is absent. Its accuracy is measured, not asserted: the
-/// budgets are the first test's, and the co-channel interference of these fully loaded cells
-/// puts single epochs beyond 4 eq. (41) sigmas (measured: PCI 330 at 4.6 sigma).
+/// ranged within the first test's budgets, as is every other eNodeB (the sync symbols of the
+/// tracked cells cancelled); without SI decoding it is absent, and the serving cells' accuracy
+/// is only measured (their untracked neighbours are not cancelled: measured 17 m of spread in
+/// the common offset, 1.7 budgets).
 #[test]
-#[ignore = "measured: PCI 19 not found within the first 5 s in one run (found later in the process-level run), common offset spread 17 m; see the report"]
 fn near_far_neighbour_comes_from_sib4() {
     const EPOCHS: usize = 50;
     let s = Scenario::from_toml_str(SCENARIO_NEAR_FAR, "lte_near_far_signal.toml").expect("valid");
@@ -360,10 +361,9 @@ fn near_far_neighbour_comes_from_sib4() {
     // included, within budget.
     let src = SignalSource::new(&s, "navigator").expect("lte");
     let (nav, t0_m, p_m) = run(src, "navigator", EPOCHS);
-    let (_, seen) = check_vehicle("navigator", &nav, &truth, t0_m, p_m, false);
-    // The serving cell and the weak neighbour (PCI 152 on 739 MHz, 3 dB below PCI 330, was
-    // missed by the identity search in the runs measured; it is not part of the check).
-    for pci in [SERVING_PCI, WEAK_PCI] {
+    let (_, seen) = check_vehicle("navigator", &nav, &truth, t0_m, p_m, true);
+    // Every eNodeB: the serving cell, the weak neighbour, and both cells of 739 MHz.
+    for pci in [SERVING_PCI, WEAK_PCI, 330, 152] {
         let key = &keys[&pci];
         assert!(seen.contains_key(key), "{key} never published: {seen:?}");
     }
@@ -390,7 +390,8 @@ fn near_far_neighbour_comes_from_sib4() {
     let fe = LteFrontend::with_options(&s, "navigator", &options).expect("front end");
     let src = SignalSource::with_frontend(&s, "navigator", Box::new(fe)).expect("source");
     let (plain, ..) = run(src, "navigator (SI off)", EPOCHS);
-    let (_, seen_plain) = check_vehicle("navigator (SI off)", &plain, &truth, t0_m, p_m, false);
+    // (The truth is keyed by the vehicle's identifier, not the run's label.)
+    let (_, seen_plain) = check_vehicle("navigator", &plain, &truth, t0_m, p_m, false);
     // Each carrier's receiver has its blind search's strongest cell only.
     let plain_keys: Vec<String> = seen_plain.keys().cloned().collect();
     assert!(
