@@ -544,12 +544,12 @@ const LTE_RECORDING_S: f64 = 4.0;
 
 /// The LTE receiver on live blocks, in process (the process-level plumbing is the CDMA test's
 /// above): the near-far scenario's 739 MHz carrier as its mapper receives it, published into
-/// iceoryx2 block by block at 1.92 Msps with sample 0 on the synthesis' frame epoch; the live
-/// source's epochs carry the carrier's cells by PCI, each pseudorange within `4 sigma + 10 m`
-/// of the simulator's noise-free one (modulo the 10 ms frame). The 10 m are the other cell of
-/// the carrier: its interference beats with the tracked one (measured: a +-15 m error swinging
-/// with a 0.8 s period, C/N0 estimates 38-45 dB-Hz, up to 8 sigma of eq. (41)), which the
-/// receiver's sigma does not model (issue 5).
+/// iceoryx2 block by block at 1.92 Msps with sample 0 on the synthesis' frame epoch, the
+/// receiver given the carrier's PCIs (as from the mapper's almanac: the synthesis here sends no
+/// system information); the live source's epochs carry both cells by PCI, each pseudorange
+/// within `4 sigma + 1 m` of the simulator's noise-free one (modulo the 10 ms frame). Before
+/// the receiver cancelled the tracked cells' sync symbols the second cell was not found and
+/// beat with the first: +-15 m errors with a 0.8 s period, up to 8 eq. (41) sigmas.
 #[test]
 fn lte_receiver_on_live_blocks_finds_the_cells() {
     let scenario =
@@ -574,6 +574,7 @@ fn lte_receiver_on_live_blocks_finds_the_cells() {
     cfg.center_frequency_hz = Some(LTE_CARRIER_HZ);
     // The scenario's DLL bandwidth (the default's too).
     cfg.lte_dll_bandwidth_hz = scenario.receiver.lte.b_n_hz;
+    cfg.lte_neighbour_pcis = carrier_pcis.iter().copied().collect();
     let mut publisher = IqPublisher::new(&service_config).expect("publisher");
     let src = LiveSource::new(cfg).expect("source");
     let stats = src.stats();
@@ -625,7 +626,7 @@ fn lte_receiver_on_live_blocks_finds_the_cells() {
             );
             let (ra, rb) = (truth[&a_ms][&pci], truth[&(a_ms + 100)][&pci]);
             let err = wrap_half_open(m.pseudorange_m - (ra + frac * (rb - ra)), period_m);
-            let tol = 4.0 * m.sigma_m + 10.0;
+            let tol = 4.0 * m.sigma_m + 1.0;
             if err.abs() > tol {
                 bad.push(format!(
                     "at {t_s:.2} s, PCI {pci}: error {err:.1} m > {tol:.1} m (sigma {:.1} m)",
@@ -644,8 +645,8 @@ fn lte_receiver_on_live_blocks_finds_the_cells() {
     );
     assert!(bad.is_empty(), "{bad:?}");
     assert!(
-        found.values().any(|&n| n >= 10),
-        "no cell in 10 epochs: {found:?}"
+        found.len() == carrier_pcis.len() && found.values().all(|&n| n >= 10),
+        "not every cell in 10 epochs: {found:?}"
     );
     drop(epochs);
     drop(publisher);
