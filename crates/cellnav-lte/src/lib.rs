@@ -42,10 +42,11 @@
 //! - [`pbch_rx`]: PBCH demodulation with blind port and 40 ms offset search.
 //! - [`crs_detect`]: port count and bandwidth from the CRS alone.
 //! - [`crs_timing`]: CFR -> CIR (chapter eqs. (24)-(25)) and first-peak TOA.
-//! - [`tracking`]: SSS tracking with an FLL-assisted PLL and a dot-product DLL (chapter
-//!   Section 6.2.3, eqs. (22)-(23)).
-//! - [`pseudorange`]: C/N0 from an untransmitted SSS, the eq. (41) standard deviation, the
-//!   CRS timing correction.
+//! - [`tracking`]: SSS tracking with an FLL-assisted PLL and a DLL (chapter Section 6.2.3,
+//!   eqs. (22)-(23)) with the coherent, dot-product or early-power-minus-late-power
+//!   discriminator of Section 6.3, first or second order.
+//! - [`pseudorange`]: C/N0 from an untransmitted SSS, the closed-loop standard deviations of
+//!   eqs. (30), (41) and (43), the CRS timing correction.
 //! - `channel`: one cell's tracking channel (loops, C/N0, loss, pseudoranges, the CRS timing
 //!   smoothed by a carrier-carried Hatch filter and fed back to where the CRS are read).
 //! - [`receiver`]: the streaming multi-cell receiver (search, MIB, one channel per cell,

@@ -17,7 +17,7 @@ use crate::crs_timing::{FirstPeakConfig, first_peak_toa};
 use crate::error::{LteError, invalid};
 use crate::frame::SymbolIndex;
 use crate::ofdm::{CyclicPrefix, Ofdm};
-use crate::tracking::SSS_BANDWIDTH_HZ;
+use crate::tracking::{DllDiscriminator, SSS_BANDWIDTH_HZ};
 use num_complex::Complex32;
 
 /// Speed of light in vacuum, m/s.
@@ -62,6 +62,35 @@ pub fn dot_product_dll_sigma_s(
     t_eml: f64,
     t_sub_s: f64,
 ) -> Result<f64, LteError> {
+    dll_sigma_s(
+        DllDiscriminator::DotProduct,
+        cn0_db_hz,
+        dll_bandwidth_hz,
+        t_eml,
+        t_sub_s,
+    )
+}
+
+/// Standard deviation (s) of the closed-loop code-phase error of a first-order DLL with
+/// `discriminator` (chapter Section 6.3; `W = W_SSS`, `R(tau) = sinc(W tau)`):
+/// - coherent, eq. (30): `var = B g(t_eml) / (8 (1 - 2 B T) W^2 C/N0)`, the chapter's
+///   `g(t) = [1 - sinc(t)] / [2 sin(pi t / 2) / (pi t) - cos(pi t / 2) / t]^2` being
+///   [`g_alpha`] written out (`2 sin(pi t / 2) / (pi t) = sinc(t / 2)`);
+/// - dot product, eq. (41): `var = B g_alpha (1 + 1 / (2 T C/N0)) / (16 (1 - 2 B T) W^2 C/N0)`;
+/// - early power minus late power, eqs. (43)-(44):
+///   `var = B [g_beta / (C/N0) + 4 T g_alpha] / (64 (1 - 2 B T) T W^2 C/N0)`,
+///   `g_beta = (1 + R(t_eml T_c)) g_alpha / R^2(t_eml T_c / 2)`.
+///
+/// The C/N0 is each equation's own: eq. (30)'s correlator has a prompt SNR of `C T / N0`, the
+/// correlator model of eqs. (31)-(32) behind (41) and (43) one of `2 C T / N0`
+/// (`tests/dll_monte_carlo.rs` confirms both within a few per cent).
+pub fn dll_sigma_s(
+    discriminator: DllDiscriminator,
+    cn0_db_hz: f64,
+    dll_bandwidth_hz: f64,
+    t_eml: f64,
+    t_sub_s: f64,
+) -> Result<f64, LteError> {
     let bt = dll_bandwidth_hz * t_sub_s;
     if !(dll_bandwidth_hz > 0.0 && bt < 0.5) {
         return Err(invalid(
@@ -74,9 +103,22 @@ pub fn dot_product_dll_sigma_s(
         return Err(invalid("cn0_db_hz", cn0_db_hz, "finite"));
     }
     let cn0 = 10f64.powf(cn0_db_hz / 10.0);
-    let w = SSS_BANDWIDTH_HZ;
-    let var = dll_bandwidth_hz * g_alpha(t_eml)? * (1.0 + 1.0 / (2.0 * t_sub_s * cn0))
-        / (16.0 * (1.0 - 2.0 * bt) * w * w * cn0);
+    let (b, t, w2) = (
+        dll_bandwidth_hz,
+        t_sub_s,
+        SSS_BANDWIDTH_HZ * SSS_BANDWIDTH_HZ,
+    );
+    let ga = g_alpha(t_eml)?;
+    let var = match discriminator {
+        DllDiscriminator::Coherent => b * ga / (8.0 * (1.0 - 2.0 * bt) * w2 * cn0),
+        DllDiscriminator::DotProduct => {
+            b * ga * (1.0 + 1.0 / (2.0 * t * cn0)) / (16.0 * (1.0 - 2.0 * bt) * w2 * cn0)
+        }
+        DllDiscriminator::EarlyMinusLatePower => {
+            let gb = (1.0 + sinc(t_eml)) * ga / sinc(t_eml / 2.0).powi(2);
+            b * (gb / cn0 + 4.0 * t * ga) / (64.0 * (1.0 - 2.0 * bt) * t * w2 * cn0)
+        }
+    };
     Ok(var.sqrt())
 }
 

@@ -37,6 +37,35 @@ pub const SSS_BANDWIDTH_HZ: f64 = 945e3;
 /// Frame period, the subaccumulation interval `T_sub` (chapter Section 6.2.3).
 pub const T_SUB_S: f64 = 10e-3;
 
+/// The DLL discriminator (chapter Section 6.3), each normalised to read the timing error in
+/// seconds near lock.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DllDiscriminator {
+    /// Coherent baseband: the in-phase early minus late, `Re{S_e - S_l}`, with the carrier
+    /// phase tracked by the PLL (Section 6.3.1, closed loop eq. (30)); divided by
+    /// `2 |R'(Delta)| A`, `A^2 = E|S_p|^2 - sigma^2`.
+    Coherent,
+    /// Dot product `Re{(S_e - S_l) S_p*}` (eqs. (33)-(36), closed loop eq. (41)); divided by
+    /// `2 |R'(Delta)| (E|S_p|^2 - 2 sigma^2)` (the chapter's `Gamma`).
+    #[default]
+    DotProduct,
+    /// Early power minus late power `|S_e|^2 - |S_l|^2` (eqs. (37)-(39), closed loop eq. (43));
+    /// divided by `4 |R'(Delta)| R(Delta) A^2`.
+    EarlyMinusLatePower,
+}
+
+/// The DLL loop filter's order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum DllOrder {
+    /// First order, `v = 4 B_n e` (the loop of the chapter's closed-loop analysis, eqs.
+    /// (29)-(30), (40)): carrier aiding must carry the dynamics.
+    First,
+    /// Second order (chapter Section 6.2.3, "similar to (23)"): follows a code-rate offset
+    /// without aiding.
+    #[default]
+    Second,
+}
+
 /// Loop settings.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackingConfig {
@@ -51,6 +80,10 @@ pub struct TrackingConfig {
     /// Carrier frequency for carrier aiding `f_D / f_c`; `None` disables aiding (e.g. when the
     /// sample clock is not locked to the local oscillator).
     pub carrier_hz: Option<f64>,
+    /// DLL discriminator (default the dot product of chapter Section 6.2.3).
+    pub discriminator: DllDiscriminator,
+    /// DLL loop order (default second).
+    pub dll_order: DllOrder,
 }
 
 impl Default for TrackingConfig {
@@ -61,6 +94,8 @@ impl Default for TrackingConfig {
             dll_bandwidth_hz: 0.001,
             early_late_chips: 1.0,
             carrier_hz: None,
+            discriminator: DllDiscriminator::DotProduct,
+            dll_order: DllOrder::Second,
         }
     }
 }
@@ -92,6 +127,7 @@ pub struct SssTracker {
     unused: Vec<f32>,
     half_spacing_s: f64,
     slope: f64,
+    r_half: f64,
     cfg: TrackingConfig,
     pll: FllAssistedPll,
     dll: DllFilter,
@@ -200,7 +236,17 @@ impl SssTracker {
         let mut pll = FllAssistedPll::new(cfg.pll_bandwidth_hz, cfg.fll_bandwidth_hz, T_SUB_S)
             .map_err(dsp)?;
         pll.set_frequency_rad_s(2.0 * std::f64::consts::PI * cell.cfo_hz);
-        let dll = DllFilter::second_order(cfg.dll_bandwidth_hz, T_SUB_S).map_err(dsp)?;
+        let dll = match cfg.dll_order {
+            DllOrder::First => DllFilter::first_order(cfg.dll_bandwidth_hz, 1.0, T_SUB_S),
+            DllOrder::Second => DllFilter::second_order(cfg.dll_bandwidth_hz, T_SUB_S),
+        }
+        .map_err(dsp)?;
+        // R(Delta) of the same correlation, for the power discriminator's normalisation.
+        let r_half = replica
+            .iter()
+            .map(|&(_, f, _)| (2.0 * std::f64::consts::PI * f * half_spacing_s).cos())
+            .sum::<f64>()
+            / 62.0;
         Ok(Self {
             ofdm,
             sample_rate_hz: fs,
@@ -209,6 +255,7 @@ impl SssTracker {
             unused,
             half_spacing_s,
             slope,
+            r_half,
             cfg,
             pll,
             dll,
@@ -375,8 +422,17 @@ impl SssTracker {
                 / T_SUB_S
         });
         self.prev_prompt = Some(prompt);
-        let denom = 2.0 * self.slope * (mp - 2.0 * nv).max(0.1 * mp);
-        let e_dll = ((early.re - late.re) * prompt.re + (early.im - late.im) * prompt.im) / denom;
+        let a2 = (mp - nv).max(0.1 * mp);
+        let e_dll = match self.cfg.discriminator {
+            DllDiscriminator::DotProduct => {
+                ((early.re - late.re) * prompt.re + (early.im - late.im) * prompt.im)
+                    / (2.0 * self.slope * (mp - 2.0 * nv).max(0.1 * mp))
+            }
+            DllDiscriminator::Coherent => (early.re - late.re) / (2.0 * self.slope * a2.sqrt()),
+            DllDiscriminator::EarlyMinusLatePower => {
+                (early.norm_sqr() - late.norm_sqr()) / (4.0 * self.slope * self.r_half * a2)
+            }
+        };
         let omega = self.pll.update(e_pll, e_fll);
         let v_dll = self.dll.update(e_dll);
         let used = self.frame_start_s;

@@ -1,0 +1,235 @@
+//! Monte Carlo check of the chapter's closed-loop SSS code-phase variances (Section 6.3):
+//! eq. (30) for the coherent baseband discriminator, eq. (41) for the dot product and eq. (43)
+//! for early power minus late power, each through the receiver's own [`SssTracker`] (its FFT,
+//! correlators, FLL-assisted PLL, C/N0 normalisation and a first-order DLL, the loop of the
+//! chapter's analysis) on synthetic frames: the 1.4 MHz SSS of one cell at a fixed fractional
+//! delay in complex white Gaussian noise at a given C/N0, nothing else (the tracker reads only
+//! the SSS window).
+//!
+//! C/N0: the synthesis sets the SNR of one prompt correlation, `|S_p|^2 / E|n_p|^2`, to
+//! `C T_sub / N0` (the receiver's convention, `cellnav_lte::pseudorange`). Eq. (30) is
+//! evaluated at that C/N0. Eqs. (41) and (43) come from the correlator model of eqs. (31)-(32),
+//! amplitude `sqrt(C)` and noise `N0 / (4 T_sub)` per component, whose prompt SNR is
+//! `2 C T_sub / N0`: they are evaluated at half the synthesis' C/N0 (-3.01 dB).
+//!
+//! Each point: 12 loop time constants of warm-up, then enough frames for about 400 independent
+//! errors (`N_eff = N (1 - rho) / (1 + rho)`, `rho = 1 - 4 B T`), so the standard deviation is
+//! known to about 3.5 %; the bound is the issue's +-15 %.
+//!
+//! Run: `cargo test -p cellnav-lte --test dll_monte_carlo -- --nocapture`.
+
+use cellnav_lte::cell_search::CellSearchResult;
+use cellnav_lte::frame::{DuplexMode, FrameTiming, sss_symbols};
+use cellnav_lte::ofdm::{CyclicPrefix, Ofdm};
+use cellnav_lte::pseudorange::dll_sigma_s;
+use cellnav_lte::sss::{SssSubframe, sss_sequence};
+use cellnav_lte::tracking::{DllDiscriminator, DllOrder, SssTracker, T_SUB_S, TrackingConfig};
+use num_complex::Complex32;
+use rand_chacha::ChaCha8Rng;
+use rand_core::{Rng, SeedableRng};
+
+const N: usize = 128;
+const FS: f64 = 1.92e6;
+const FRAME: usize = 150 * N;
+const CELL_ID: u16 = 301;
+/// True frame start (samples): a fractional delay.
+const DELAY: f64 = 1000.37;
+/// The issue's bound on the ratio of the measured to the predicted standard deviation.
+const BOUND: f64 = 0.15;
+
+fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
+    let u1 = ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
+    let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
+    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+}
+
+/// Grid subcarrier (6 RB) and signed frequency of SSS element `n`.
+fn sss_subcarrier(n: usize) -> (usize, f64) {
+    let k = n + 36 - 31;
+    let signed = if k < 36 {
+        k as f64 - 36.0
+    } else {
+        k as f64 - 35.0
+    };
+    (k, signed * 15e3)
+}
+
+/// Closed-loop code-phase error standard deviation (s) and its mean (s) of `discriminator` at
+/// `cn0_db_hz` (the synthesis' convention), `b_hz`, spacing `t_eml`.
+fn run(
+    discriminator: DllDiscriminator,
+    cn0_db_hz: f64,
+    b_hz: f64,
+    t_eml: f64,
+    seed: u64,
+) -> (f64, f64) {
+    let ofdm = Ofdm::new(N, 6, CyclicPrefix::Normal).unwrap();
+    let timing = FrameTiming::new(N, CyclicPrefix::Normal).unwrap();
+    let sss_sym = sss_symbols(DuplexMode::Fdd, CyclicPrefix::Normal)[0];
+    let d = sss_sequence(CELL_ID / 3, (CELL_ID % 3) as u8, SssSubframe::Zero).unwrap();
+    // The SSS symbol (prefix and useful part) delayed by DELAY's fraction.
+    let frac = DELAY - DELAY.floor();
+    let mut grid = vec![Complex32::new(0.0, 0.0); 72];
+    for (n, &v) in d.iter().enumerate() {
+        let (k, f) = sss_subcarrier(n);
+        let ph = -2.0 * std::f64::consts::PI * f * frac / FS;
+        grid[k] = Complex32::new(v * ph.cos() as f32, v * ph.sin() as f32);
+    }
+    let symbol = ofdm.modulate_symbol(sss_sym.l, &grid).unwrap();
+    let start = DELAY.floor() as usize + timing.symbol_start(sss_sym);
+    // Unit-energy resource elements: a prompt of 62 with noise variance 62 sigma^2 per
+    // correlation, so sigma^2 = 62 / (C/N0 T_sub).
+    let cn0 = 10f64.powf(cn0_db_hz / 10.0);
+    let sigma = (62.0 / (cn0 * T_SUB_S) / 2.0).sqrt();
+    let cfg = TrackingConfig {
+        dll_bandwidth_hz: b_hz,
+        early_late_chips: t_eml,
+        discriminator,
+        dll_order: DllOrder::First,
+        ..Default::default()
+    };
+    let cell = CellSearchResult {
+        cell_id: CELL_ID,
+        n_id_1: CELL_ID / 3,
+        n_id_2: (CELL_ID % 3) as u8,
+        duplex: DuplexMode::Fdd,
+        cp: CyclicPrefix::Normal,
+        sss_subframe: SssSubframe::Zero,
+        pss_sample: 0,
+        frame_start: DELAY.round() as i64,
+        cfo_hz: 0.0,
+        pss_metric: 1.0,
+        sss_metric: 1.0,
+    };
+    let mut tracker = SssTracker::new(&cell, N, cfg).unwrap();
+    let rho = 1.0 - 4.0 * b_hz * T_SUB_S;
+    let warm = (12.0 / (4.0 * b_hz) / T_SUB_S).ceil() as usize;
+    let frames = warm + (400.0 * (1.0 + rho) / (1.0 - rho)).ceil() as usize;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut buf = vec![Complex32::new(0.0, 0.0); FRAME + 2 * N];
+    let (mut sum, mut sum2, mut count) = (0.0f64, 0.0f64, 0usize);
+    for f in 0..frames {
+        buf.iter_mut().for_each(|v| *v = Complex32::new(0.0, 0.0));
+        for (i, &v) in symbol.iter().enumerate() {
+            let noise = Complex32::new(
+                (sigma * gaussian(&mut rng)) as f32,
+                (sigma * gaussian(&mut rng)) as f32,
+            );
+            buf[start + i] = v + noise;
+        }
+        let e = tracker.update_at(&buf, f * FRAME).unwrap();
+        if f >= warm {
+            let err = e.frame_start_s - (f * FRAME) as f64 / FS - DELAY / FS;
+            sum += err;
+            sum2 += err * err;
+            count += 1;
+        }
+    }
+    let mean = sum / count as f64;
+    ((sum2 / count as f64 - mean * mean).sqrt(), mean)
+}
+
+/// One discriminator over three C/N0s: measured against predicted within the bound.
+fn check(
+    discriminator: DllDiscriminator,
+    b_hz: f64,
+    t_eml: f64,
+    predicted: impl Fn(f64) -> f64,
+    label: &str,
+) {
+    let mut bad = Vec::new();
+    for (i, cn0) in [35.0, 45.0, 60.0].into_iter().enumerate() {
+        let (sd, mean) = run(discriminator, cn0, b_hz, t_eml, 7 + i as u64);
+        let want = predicted(cn0);
+        let ratio = sd / want;
+        eprintln!(
+            "{label}, B = {b_hz} Hz, t_eml = {t_eml}, {cn0} dB-Hz: sd {:.3} m, predicted {:.3} m, \
+             ratio {ratio:.3}; mean {:.3} m",
+            sd * 299_792_458.0,
+            want * 299_792_458.0,
+            mean * 299_792_458.0
+        );
+        if (ratio - 1.0).abs() > BOUND {
+            bad.push(format!("{cn0} dB-Hz: ratio {ratio:.3}"));
+        }
+    }
+    assert!(bad.is_empty(), "{label}: {bad:?}");
+}
+
+/// Half the synthesis' C/N0 (see the module notes), dB-Hz.
+fn chapter_cn0(cn0_db_hz: f64) -> f64 {
+    cn0_db_hz - 10.0 * 2f64.log10()
+}
+
+#[test]
+fn coherent_dll_follows_eq_30() {
+    for t_eml in [0.5, 1.0] {
+        check(
+            DllDiscriminator::Coherent,
+            0.5,
+            t_eml,
+            |c| dll_sigma_s(DllDiscriminator::Coherent, c, 0.5, t_eml, T_SUB_S).unwrap(),
+            "coherent, eq. (30)",
+        );
+    }
+}
+
+#[test]
+fn dot_product_dll_follows_eq_41() {
+    check(
+        DllDiscriminator::DotProduct,
+        0.5,
+        1.0,
+        |c| {
+            dll_sigma_s(
+                DllDiscriminator::DotProduct,
+                chapter_cn0(c),
+                0.5,
+                1.0,
+                T_SUB_S,
+            )
+            .unwrap()
+        },
+        "dot product, eq. (41)",
+    );
+}
+
+#[test]
+fn dot_product_dll_follows_eq_41_at_the_chapters_bandwidth() {
+    check(
+        DllDiscriminator::DotProduct,
+        0.05,
+        1.0,
+        |c| {
+            dll_sigma_s(
+                DllDiscriminator::DotProduct,
+                chapter_cn0(c),
+                0.05,
+                1.0,
+                T_SUB_S,
+            )
+            .unwrap()
+        },
+        "dot product, eq. (41)",
+    );
+}
+
+#[test]
+fn power_dll_follows_eq_43() {
+    check(
+        DllDiscriminator::EarlyMinusLatePower,
+        0.5,
+        1.0,
+        |c| {
+            dll_sigma_s(
+                DllDiscriminator::EarlyMinusLatePower,
+                chapter_cn0(c),
+                0.5,
+                1.0,
+                T_SUB_S,
+            )
+            .unwrap()
+        },
+        "early minus late power, eq. (43)",
+    );
+}
