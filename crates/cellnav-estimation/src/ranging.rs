@@ -150,11 +150,15 @@ impl LteDll {
         Ok(t * t * (1.0 - sinc(t)) / (den * den))
     }
 
-    /// Steady-state TOA variance `var{dtau}` (s^2), eq. (41).
+    /// Steady-state TOA variance `var{dtau}` (s^2), eq. (41), at the link's C/N0 `cn0_db_hz`
+    /// taken as an ideal correlator's (its prompt SNR `C T / N0`, as the LTE receiver and the
+    /// signal synthesis count it): eq. (41) is evaluated at half of it, its correlator model
+    /// (eqs. (31)-(32)) having a prompt SNR of `2 C T / N0` (checked by Monte Carlo in
+    /// `cellnav-lte`'s `tests/dll_monte_carlo.rs`).
     pub fn code_variance_s2(&self, cn0_db_hz: f64) -> Result<f64, EstimationError> {
         check_loop(self.b_n_hz, self.t_sub_s)?;
         let w = positive("bandwidth_hz", self.bandwidth_hz)?;
-        let cn0 = cn0_ratio_hz(cn0_db_hz)?;
+        let cn0 = cn0_ratio_hz(cn0_db_hz)? / 2.0;
         let squaring = 1.0 + 1.0 / (2.0 * self.t_sub_s * cn0);
         Ok(self.b_n_hz * self.g_alpha()? * squaring
             / (16.0 * (1.0 - 2.0 * self.b_n_hz * self.t_sub_s) * w * w * cn0))
@@ -213,8 +217,9 @@ mod tests {
             (g - std::f64::consts::PI.powi(2) / 4.0).abs() < 1e-12,
             "{g}"
         );
-        // Hand evaluation of eq. (41) at C/N0 = 50 dB-Hz, B = 0.05 Hz, T_sub = 10 ms, W = 930 kHz.
-        let cn0 = 1.0e5;
+        // Hand evaluation of eq. (41) for a link at C/N0 = 50 dB-Hz (eq. (41)'s own C/N0 half
+        // of it), B = 0.05 Hz, T_sub = 10 ms, W = 930 kHz.
+        let cn0 = 0.5e5;
         let expected = 0.05 * g * (1.0 + 1.0 / (2.0 * 0.01 * cn0))
             / (16.0 * (1.0 - 2.0 * 0.05 * 0.01) * 930.0e3f64.powi(2) * cn0);
         let v = dll.code_variance_s2(50.0).expect("valid");

@@ -5,7 +5,9 @@
 //! and fed back ([`CrsSmoother`]).
 
 use crate::error::LteError;
-use crate::pseudorange::{CrsTimingInput, SPEED_OF_LIGHT_M_S, cn0_db_hz, crs_delay_s, dll_sigma_s};
+use crate::pseudorange::{
+    CrsTimingInput, SPEED_OF_LIGHT_M_S, cn0_db_hz, crs_delay_s, tracking_sigma_s,
+};
 use crate::receiver::{CellStatus, PseudorangeEpoch, ReceiverConfig, ReceiverEvent};
 use crate::sync_cancel::SyncCanceller;
 use crate::tracking::{SssTracker, T_SUB_S};
@@ -141,7 +143,7 @@ pub(crate) fn track(
         if !(ch.epochs - 1).is_multiple_of(every) {
             continue;
         }
-        let sigma_s = dll_sigma_s(
+        let sigma_s = tracking_sigma_s(
             cfg.tracking.discriminator,
             cn0,
             cfg.tracking.dll_bandwidth_hz,

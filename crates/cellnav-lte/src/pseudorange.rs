@@ -71,6 +71,38 @@ pub fn dot_product_dll_sigma_s(
     )
 }
 
+/// C/N0 of eqs. (41) and (43) below the prompt-SNR C/N0 of an ideal correlator (dB): their
+/// correlator model, eqs. (31)-(32) (amplitude `sqrt(C)`, noise `N0 / (4 T)` per component),
+/// has a prompt SNR of `2 C T / N0`, where an ideal correlator of the same signal and noise has
+/// `C T / N0` (this crate's convention, see the module notes; eq. (30)'s analysis uses it).
+pub const NONCOHERENT_CN0_OFFSET_DB: f64 = 3.010_299_956_639_812;
+
+/// The standard deviation (s) of the closed-loop code-phase error of the receiver's DLL with
+/// `discriminator` at this crate's C/N0 (`C T / N0` the prompt SNR): [`dll_sigma_s`] with
+/// eqs. (41) and (43) at [`NONCOHERENT_CN0_OFFSET_DB`] less. What the receiver publishes;
+/// `tests/dll_monte_carlo.rs` checks it against the tracker.
+pub fn tracking_sigma_s(
+    discriminator: DllDiscriminator,
+    cn0_db_hz: f64,
+    dll_bandwidth_hz: f64,
+    t_eml: f64,
+    t_sub_s: f64,
+) -> Result<f64, LteError> {
+    let offset = match discriminator {
+        DllDiscriminator::Coherent => 0.0,
+        DllDiscriminator::DotProduct | DllDiscriminator::EarlyMinusLatePower => {
+            NONCOHERENT_CN0_OFFSET_DB
+        }
+    };
+    dll_sigma_s(
+        discriminator,
+        cn0_db_hz - offset,
+        dll_bandwidth_hz,
+        t_eml,
+        t_sub_s,
+    )
+}
+
 /// Standard deviation (s) of the closed-loop code-phase error of a first-order DLL with
 /// `discriminator` (chapter Section 6.3; `W = W_SSS`, `R(tau) = sinc(W tau)`):
 /// - coherent, eq. (30): `var = B g(t_eml) / (8 (1 - 2 B T) W^2 C/N0)`, the chapter's
@@ -83,7 +115,7 @@ pub fn dot_product_dll_sigma_s(
 ///
 /// The C/N0 is each equation's own: eq. (30)'s correlator has a prompt SNR of `C T / N0`, the
 /// correlator model of eqs. (31)-(32) behind (41) and (43) one of `2 C T / N0`
-/// (`tests/dll_monte_carlo.rs` confirms both within a few per cent).
+/// ([`tracking_sigma_s`] converts).
 pub fn dll_sigma_s(
     discriminator: DllDiscriminator,
     cn0_db_hz: f64,

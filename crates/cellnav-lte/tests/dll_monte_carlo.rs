@@ -7,10 +7,12 @@
 //! the SSS window).
 //!
 //! C/N0: the synthesis sets the SNR of one prompt correlation, `|S_p|^2 / E|n_p|^2`, to
-//! `C T_sub / N0` (the receiver's convention, `cellnav_lte::pseudorange`). Eq. (30) is
-//! evaluated at that C/N0. Eqs. (41) and (43) come from the correlator model of eqs. (31)-(32),
-//! amplitude `sqrt(C)` and noise `N0 / (4 T_sub)` per component, whose prompt SNR is
-//! `2 C T_sub / N0`: they are evaluated at half the synthesis' C/N0 (-3.01 dB).
+//! `C T_sub / N0` (the receiver's convention, `cellnav_lte::pseudorange`), and the prediction
+//! is what the receiver publishes, `tracking_sigma_s`: eq. (30) at that C/N0, eqs. (41) and
+//! (43) at 3.01 dB less (they come from the correlator model of eqs. (31)-(32), amplitude
+//! `sqrt(C)` and noise `N0 / (4 T_sub)` per component, whose prompt SNR is `2 C T_sub / N0`).
+//! Measured before the conversion: eq. (41) at the prompt-SNR C/N0 predicted `1 / sqrt(2)` of
+//! the dot-product loop's spread at high C/N0.
 //!
 //! Each point: 12 loop time constants of warm-up, then enough frames for about 400 independent
 //! errors (`N_eff = N (1 - rho) / (1 + rho)`, `rho = 1 - 4 B T`), so the standard deviation is
@@ -21,7 +23,7 @@
 use cellnav_lte::cell_search::CellSearchResult;
 use cellnav_lte::frame::{DuplexMode, FrameTiming, sss_symbols};
 use cellnav_lte::ofdm::{CyclicPrefix, Ofdm};
-use cellnav_lte::pseudorange::dll_sigma_s;
+use cellnav_lte::pseudorange::tracking_sigma_s;
 use cellnav_lte::sss::{SssSubframe, sss_sequence};
 use cellnav_lte::tracking::{DllDiscriminator, DllOrder, SssTracker, T_SUB_S, TrackingConfig};
 use num_complex::Complex32;
@@ -156,11 +158,6 @@ fn check(
     assert!(bad.is_empty(), "{label}: {bad:?}");
 }
 
-/// Half the synthesis' C/N0 (see the module notes), dB-Hz.
-fn chapter_cn0(cn0_db_hz: f64) -> f64 {
-    cn0_db_hz - 10.0 * 2f64.log10()
-}
-
 #[test]
 fn coherent_dll_follows_eq_30() {
     for t_eml in [0.5, 1.0] {
@@ -168,7 +165,7 @@ fn coherent_dll_follows_eq_30() {
             DllDiscriminator::Coherent,
             0.5,
             t_eml,
-            |c| dll_sigma_s(DllDiscriminator::Coherent, c, 0.5, t_eml, T_SUB_S).unwrap(),
+            |c| tracking_sigma_s(DllDiscriminator::Coherent, c, 0.5, t_eml, T_SUB_S).unwrap(),
             "coherent, eq. (30)",
         );
     }
@@ -180,16 +177,7 @@ fn dot_product_dll_follows_eq_41() {
         DllDiscriminator::DotProduct,
         0.5,
         1.0,
-        |c| {
-            dll_sigma_s(
-                DllDiscriminator::DotProduct,
-                chapter_cn0(c),
-                0.5,
-                1.0,
-                T_SUB_S,
-            )
-            .unwrap()
-        },
+        |c| tracking_sigma_s(DllDiscriminator::DotProduct, c, 0.5, 1.0, T_SUB_S).unwrap(),
         "dot product, eq. (41)",
     );
 }
@@ -200,16 +188,7 @@ fn dot_product_dll_follows_eq_41_at_the_chapters_bandwidth() {
         DllDiscriminator::DotProduct,
         0.05,
         1.0,
-        |c| {
-            dll_sigma_s(
-                DllDiscriminator::DotProduct,
-                chapter_cn0(c),
-                0.05,
-                1.0,
-                T_SUB_S,
-            )
-            .unwrap()
-        },
+        |c| tracking_sigma_s(DllDiscriminator::DotProduct, c, 0.05, 1.0, T_SUB_S).unwrap(),
         "dot product, eq. (41)",
     );
 }
@@ -220,16 +199,7 @@ fn power_dll_follows_eq_43() {
         DllDiscriminator::EarlyMinusLatePower,
         0.5,
         1.0,
-        |c| {
-            dll_sigma_s(
-                DllDiscriminator::EarlyMinusLatePower,
-                chapter_cn0(c),
-                0.5,
-                1.0,
-                T_SUB_S,
-            )
-            .unwrap()
-        },
+        |c| tracking_sigma_s(DllDiscriminator::EarlyMinusLatePower, c, 0.5, 1.0, T_SUB_S).unwrap(),
         "early minus late power, eq. (43)",
     );
 }
