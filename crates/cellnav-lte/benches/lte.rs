@@ -142,10 +142,13 @@ fn tracking_bench() {
         }
         s.elapsed().as_secs_f64()
     };
-    // The whole streaming receiver, blocks of 1 ms.
-    let receiver = |rate_hz: f64| {
+    // The whole streaming receiver, blocks of 1 ms; SI decoding off (the cell sends none) or,
+    // in the last row, at its default (the first 2 s of the serving cell: SIB1 looked for in
+    // every subframe, the whole bench's second here).
+    let receiver = |rate_hz: f64, si_decode_s: f64| {
         let mut cfg = ReceiverConfig::new(fs);
         cfg.pseudorange_rate_hz = rate_hz;
+        cfg.si_decode_s = si_decode_s;
         let mut rx = LteReceiver::new(cfg).unwrap();
         let s = Instant::now();
         let mut n = 0;
@@ -159,8 +162,9 @@ fn tracking_bench() {
         assert!(n > 0);
         e
     };
-    let rx10 = receiver(10.0);
-    let rx100 = receiver(100.0);
+    let rx10 = receiver(10.0, 0.0);
+    let rx100 = receiver(100.0, 0.0);
+    let rx_si = receiver(10.0, ReceiverConfig::new(fs).si_decode_s);
     println!(
         "(b) one 20 MHz cell at 30.72 Msps, {signal_s:.1} s of signal, one core (target: at least 2x faster than real time)"
     );
@@ -171,6 +175,10 @@ fn tracking_bench() {
         ("CRS timing, 100 RB x 2 symbols, 100 per s", crs_s),
         ("receiver push: search + tracking + CRS at 10 Hz", rx10),
         ("receiver push: search + tracking + CRS at 100 Hz", rx100),
+        (
+            "receiver push at 10 Hz during the default SI decoding window",
+            rx_si,
+        ),
     ] {
         let per_s = t / signal_s;
         println!("| {name} | {:.1} ms | {:.1} |", per_s * 1e3, 1.0 / per_s);

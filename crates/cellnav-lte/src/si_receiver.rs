@@ -1,6 +1,7 @@
 //! The receiver's system-information stage (chapter Section 6.2.2, Figure 37): once the serving
-//! cell's MIB is known, every complete subframe of the stream is searched for an SI-RNTI grant
-//! and its PDSCH decoded ([`crate::control::decode::find_system_information`]); the transport
+//! cell's MIB is known, subframe 5 of every frame (SIB1's, TS 36.331 §5.2.1.2) and, once SIB1
+//! is decoded, every complete subframe of the stream is searched for an SI-RNTI grant and its
+//! PDSCH decoded ([`crate::control::decode::find_system_information_in`]); the transport
 //! blocks whose CRC-24A holds are decoded as BCCH-DL-SCH messages (TS 36.331 §6.2.1) into SIB1
 //! (PLMN, tracking area, cell identity, the SI schedule) and the SystemInformation message
 //! with SIB4, whose intra-frequency neighbour PCIs the receiver then searches for by identity.
@@ -11,7 +12,7 @@
 //! SIB4 are decoded, or after [`crate::receiver::ReceiverConfig::si_decode_s`] of stream.
 
 use crate::channel::Channel;
-use crate::control::decode::find_system_information;
+use crate::control::decode::find_system_information_in;
 use cellnav_rrc::{BcchDlSchMessage, Sib1, Sib4, decode_bcch_dl_sch};
 use num_complex::Complex32;
 
@@ -106,7 +107,11 @@ pub(crate) fn decode_si(
     let n_sub = ((slice.len() as i64 - margin) / sub) as usize;
     st.next_sub = Some(next + n_sub as i64 * sub);
     st.subframes += n_sub;
-    let found = find_system_information(slice, fft, &cell, mib).unwrap_or_default();
+    // Before SIB1 only its subframe (5, TS 36.331 §5.2.1.2) is searched; then every one (the
+    // SI windows SIB1 announces).
+    let sib1_known = st.info.is_some();
+    let found = find_system_information_in(slice, fft, &cell, mib, |sf| sib1_known || sf == 5)
+        .unwrap_or_default();
     let mut changed = false;
     for (_, si) in found.iter().filter(|(_, si)| si.crc_ok) {
         match decode_bcch_dl_sch(&si.tb_bytes) {

@@ -295,6 +295,20 @@ pub fn find_system_information(
     cell: &CellSearchResult,
     mib: &MibDecode,
 ) -> Result<Vec<(usize, SiDecode)>, LteError> {
+    find_system_information_in(samples, fft_size, cell, mib, |_| true)
+}
+
+/// [`find_system_information`] on the subframes (0..=9 in the frame) `wanted` accepts only:
+/// SIB1 is only ever in subframe 5 (TS 36.331 §5.2.1.2), so until it is known the other nine
+/// need no PDCCH search. Each subframe is mixed on its own (the carrier offset's phase restarts
+/// per subframe, which the CRS channel estimates absorb).
+pub fn find_system_information_in(
+    samples: &[Complex32],
+    fft_size: usize,
+    cell: &CellSearchResult,
+    mib: &MibDecode,
+    wanted: impl Fn(usize) -> bool,
+) -> Result<Vec<(usize, SiDecode)>, LteError> {
     let cfg = ControlConfig {
         cell_id: cell.cell_id,
         n_rb: mib.mib.bandwidth.n_rb(),
@@ -305,24 +319,30 @@ pub fn find_system_information(
     };
     cfg.validate()?;
     let timing = FrameTiming::new(fft_size, cell.cp)?;
-    let y = mix(
-        samples,
-        -cell.cfo_hz,
-        fft_size as f64 * crate::ofdm::SUBCARRIER_SPACING_HZ,
-    );
+    let fs = fft_size as f64 * crate::ofdm::SUBCARRIER_SPACING_HZ;
     let sub_len = timing.subframe_len() as i64;
     let mut start = cell.frame_start.rem_euclid(timing.frame_len() as i64);
     // Back to the earliest subframe boundary inside the buffer.
     start %= sub_len;
     let mut out = Vec::new();
-    while start + sub_len <= y.len() as i64 {
+    while start + sub_len <= samples.len() as i64 {
         let subframe =
             ((start - cell.frame_start).rem_euclid(timing.frame_len() as i64) / sub_len) as usize;
-        let frame_start = start - subframe as i64 * sub_len;
-        if let Ok(grid) = demodulate_subframe(&y, frame_start, fft_size, cfg.n_rb, cfg.cp, subframe)
-            && let Ok(si) = decode_system_information(&grid, &cfg, subframe)
-        {
-            out.push((subframe, si));
+        if wanted(subframe) {
+            // This subframe and a quarter of the one before (the FFT windows' backoff).
+            let a = (start - sub_len / 4).max(0);
+            let y = mix(
+                &samples[a as usize..(start + sub_len) as usize],
+                -cell.cfo_hz,
+                fs,
+            );
+            let frame_start = start - a - subframe as i64 * sub_len;
+            if let Ok(grid) =
+                demodulate_subframe(&y, frame_start, fft_size, cfg.n_rb, cfg.cp, subframe)
+                && let Ok(si) = decode_system_information(&grid, &cfg, subframe)
+            {
+                out.push((subframe, si));
+            }
         }
         start += sub_len;
     }
