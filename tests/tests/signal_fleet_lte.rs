@@ -48,6 +48,12 @@ const AGENT_DEADLINE_S: u64 = 600;
 /// The weak neighbour of the near-far scenario.
 const WEAK_PCI: u16 = 19;
 
+/// One fleet at a time in this binary: each picks free ports and releases them before its
+/// processes bind them, and the other fleet's processes (their outgoing Zenoh connections
+/// among them) could take one in between (seen in CI: the mapper's HTTP port "already in
+/// use"). Two fleets would also share the two cores.
+static ONE_FLEET: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 /// Waits until the navigator has a solution for `id` at or after `want_ns`.
 async fn wait_solution(port: u16, id: &str, want_ns: i64, logs: &std::path::Path) {
     let nav = format!("127.0.0.1:{port}").parse().expect("address");
@@ -112,6 +118,7 @@ async fn clock_errors(port: u16, key: &str, truth: &BTreeMap<i64, f64>, from_ns:
 // against 1.18 m, the static mapper's errors wandering with the SSS cross-interference).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn signal_level_6_4_2_lte_through_the_services_matches_the_measurement_level() {
+    let _one = ONE_FLEET.lock().await;
     let Some(fleet) = run_signal_fleet(SCENARIO, AGENT_DEADLINE_S).await else {
         eprintln!("skipping: the service binaries are not built (run `cargo test --workspace`)");
         return;
@@ -263,6 +270,7 @@ async fn signal_level_6_4_2_lte_through_the_services_matches_the_measurement_lev
 /// mapper (its clock is estimated) and the navigator (its WNLS uses them).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn near_far_neighbour_from_sib4_reaches_the_navigator() {
+    let _one = ONE_FLEET.lock().await;
     let Some(fleet) = run_signal_fleet(SCENARIO_NEAR_FAR, AGENT_DEADLINE_S).await else {
         eprintln!("skipping: the service binaries are not built (run `cargo test --workspace`)");
         return;
