@@ -450,16 +450,4 @@ mod tests {
         let nearest = c.nearest_symbols((a + 150 * N) as f64);
         assert_eq!(nearest.len(), 1);
     }
-
-    #[test]
-    fn the_window_sits_inside_every_prefix_when_it_can() {
-        // Ours at 1000 (prefix 9), another at 1004: both prefixes hold 995..=1000.
-        assert_eq!(window_start_for_test(1000.0, 9, 2, &[(1004.0, 9)]), 997);
-        // Another 12 samples later: no common start, our own back-off.
-        assert_eq!(window_start_for_test(1000.0, 9, 2, &[(1012.0, 9)]), 998);
-    }
-
-    fn window_start_for_test(t: f64, cp: usize, backoff: usize, o: &[(f64, usize)]) -> usize {
-        crate::tracking::window_start_for_tests(t, cp, backoff, o)
-    }
 }

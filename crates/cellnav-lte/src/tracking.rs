@@ -165,16 +165,6 @@ fn window_start(t_sss: f64, cp: usize, backoff: usize, others: &[(f64, usize)]) 
     }
 }
 
-#[cfg(test)]
-pub(crate) fn window_start_for_tests(
-    t_sss: f64,
-    cp: usize,
-    backoff: usize,
-    others: &[(f64, usize)],
-) -> usize {
-    window_start(t_sss, cp, backoff, others)
-}
-
 fn dsp(e: cellnav_dsp::DspError) -> LteError {
     LteError::Dsp(e.to_string())
 }
@@ -454,5 +444,18 @@ impl SssTracker {
             e_fll_rad_s: e_fll,
             e_dll_s: e_dll,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::window_start;
+
+    #[test]
+    fn the_window_sits_inside_every_prefix_when_it_can() {
+        // Ours at 1000 (prefix 9), another at 1004: both prefixes hold 995..=1000.
+        assert_eq!(window_start(1000.0, 9, 2, &[(1004.0, 9)]), 997);
+        // Another 12 samples later: no common start, our own back-off.
+        assert_eq!(window_start(1000.0, 9, 2, &[(1012.0, 9)]), 998);
     }
 }
