@@ -16,9 +16,12 @@
 //! One symbol of one cell: the 62 values of its PSS or SSS on the central subcarriers
 //! (`pss_subcarrier`), delayed by the fraction of a sample of its useful start `u` (a phase ramp
 //! `e^{-j 2 pi f_k frac(u) / f_s}`), OFDM-modulated with its cyclic prefix, turned at the cell's
-//! Doppler; its complex amplitude is the least-squares fit over the symbol's useful part (no
-//! carrier phase or power prediction needed), and the fitted symbol, prefix included, is
-//! subtracted. The fit also takes the projection of other signals onto this symbol: about
+//! Doppler; its complex amplitude is a least-squares fit (no carrier phase or power
+//! prediction needed), and the fitted symbol, prefix included, is subtracted. The tracking
+//! loops fit over their correlation window alone, placed inside every nearby cell's prefix,
+//! where the cells' data on other subcarriers and their neighbouring symbols are orthogonal
+//! to the sync symbols (fitted over the five symbols around it, a same-root neighbour 3 us
+//! away was left at about -15 dB); the search fits over its whole stretch. The fit also takes the projection of other signals onto this symbol: about
 //! `1 / 62` of their power (-18 dB), so what is removed from another cell is itself 36 dB down.
 
 use crate::cell_search::CellSearchResult;
@@ -149,7 +152,7 @@ impl SyncCanceller {
     /// Subtracts every cell's sync symbols that lie in `x` (stream samples `start ..
     /// start + x.len()`; symbols with less than half their useful part in `x` are left alone).
     pub fn cancel(&self, x: &mut [Complex32], start: usize) -> Result<(), LteError> {
-        self.cancel_keeping(x, start, None)
+        self.cancel_keeping(x, start, None, None)
     }
 
     /// [`SyncCanceller::cancel`], with the sync symbols of `keep` (the cell being tracked)
@@ -157,12 +160,20 @@ impl SyncCanceller {
     /// `min ||x - sum_a g_a r_a||^2`, so that a symbol's amplitude does not take in the
     /// projection of another that shares chips with it (SSS sequences with a common
     /// m-sequence half correlate up to 0.5).
+    ///
+    /// `fit` (indices into `x`; default all of it) restricts the samples the fit is made over:
+    /// an FFT window inside every cell's prefix, where each symbol is a cyclic shift and the
+    /// cells' data on other subcarriers, and their neighbouring symbols, are orthogonal to
+    /// the sync symbols and leave the amplitudes alone. The subtraction covers all of `x`.
     pub fn cancel_keeping(
         &self,
         x: &mut [Complex32],
         start: usize,
         keep: Option<&SyncInterferer>,
+        fit: Option<std::ops::Range<usize>>,
     ) -> Result<(), LteError> {
+        let fit = fit.unwrap_or(0..x.len());
+        let (fit_lo, fit_hi) = (fit.start as i64, fit.end.min(x.len()) as i64);
         let kept = match keep {
             Some(k) => Some(Self::new(self.fft_size, std::slice::from_ref(k))?),
             None => None,
@@ -183,15 +194,15 @@ impl SyncCanceller {
         for (a, ra) in regressors.iter().enumerate() {
             for (i, &v) in ra.samples.iter().enumerate() {
                 let s = ra.first + i as i64;
-                if s >= 0 && (s as usize) < x.len() {
+                if s >= fit_lo && s < fit_hi {
                     b[a] += to64(v).conj() * to64(x[s as usize]);
                 }
             }
             for (c, rc) in regressors.iter().enumerate().skip(a) {
-                let lo = ra.first.max(rc.first).max(0);
+                let lo = ra.first.max(rc.first).max(fit_lo);
                 let hi = (ra.first + ra.samples.len() as i64)
                     .min(rc.first + rc.samples.len() as i64)
-                    .min(x.len() as i64);
+                    .min(fit_hi);
                 let mut acc = Complex64::new(0.0, 0.0);
                 for s in lo..hi {
                     let va = ra.samples[(s - ra.first) as usize];
@@ -425,7 +436,7 @@ mod tests {
         let keep = interferer(489, b);
         for kept in [None, Some(&keep)] {
             let mut y = x.clone();
-            c.cancel_keeping(&mut y, 0, kept).unwrap();
+            c.cancel_keeping(&mut y, 0, kept, None).unwrap();
             let drop_db = 10.0 * (strong / sss_power(&residual_of_216(&y), 216, a)).log10();
             let change_db = 10.0 * (sss_power(&y, 489, b) / alone).log10();
             eprintln!(

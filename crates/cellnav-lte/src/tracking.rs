@@ -84,6 +84,15 @@ pub struct TrackingConfig {
     pub discriminator: DllDiscriminator,
     /// DLL loop order (default second).
     pub dll_order: DllOrder,
+    /// Frequency pull-in after acquisition (s, default 0.3; 0: none): the FLL alone, at
+    /// `pull_in_fll_bandwidth_hz`, before the FLL-assisted PLL of eqs. (22)-(23) takes over
+    /// at the acquisition's frequency thus refined. The chapter's 0.2 Hz FLL and 4 Hz PLL
+    /// cannot pull in the tens of Hz a short acquisition leaves (a cell found as it comes
+    /// back, its CFO from one PSS pair: 25 Hz at 44 dB-Hz); a 10 ms FLL can, within its
+    /// `+-50 Hz`.
+    pub pull_in_s: f64,
+    /// FLL noise bandwidth during the pull-in (Hz, default 5).
+    pub pull_in_fll_bandwidth_hz: f64,
 }
 
 impl Default for TrackingConfig {
@@ -96,6 +105,8 @@ impl Default for TrackingConfig {
             carrier_hz: None,
             discriminator: DllDiscriminator::DotProduct,
             dll_order: DllOrder::Second,
+            pull_in_s: 0.3,
+            pull_in_fll_bandwidth_hz: 5.0,
         }
     }
 }
@@ -130,6 +141,8 @@ pub struct SssTracker {
     r_half: f64,
     cfg: TrackingConfig,
     pll: FllAssistedPll,
+    /// The pull-in FLL and the epochs it has left.
+    pull_in: Option<(FllAssistedPll, usize)>,
     dll: DllFilter,
     frame_start_s: f64,
     doppler_hz: f64,
@@ -165,6 +178,23 @@ fn window_start(t_sss: f64, cp: usize, backoff: usize, others: &[(f64, usize)]) 
     }
 }
 
+/// `u` minus its projection on `d`, scaled to `|d|`: exactly orthogonal to `d` (in `f64`).
+fn orthogonal_to(u: &[f32], d: &[f32]) -> Vec<f32> {
+    let dd: f64 = d.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
+    let ud: f64 = u
+        .iter()
+        .zip(d)
+        .map(|(&a, &b)| f64::from(a) * f64::from(b))
+        .sum();
+    let r: Vec<f64> = u
+        .iter()
+        .zip(d)
+        .map(|(&a, &b)| f64::from(a) - ud / dd * f64::from(b))
+        .collect();
+    let rr: f64 = r.iter().map(|v| v * v).sum();
+    r.iter().map(|v| (v * (dd / rr).sqrt()) as f32).collect()
+}
+
 fn dsp(e: cellnav_dsp::DspError) -> LteError {
     LteError::Dsp(e.to_string())
 }
@@ -184,6 +214,9 @@ impl SssTracker {
                 "0 < spacing < 2 chips",
             ));
         }
+        if !(cfg.pull_in_s >= 0.0 && cfg.pull_in_s <= 60.0) {
+            return Err(invalid("pull_in_s", cfg.pull_in_s, "0 ..= 60 s"));
+        }
         let ofdm = Ofdm::new(fft_size, 6, cell.cp)?;
         let fs = fft_size as f64 * SUBCARRIER_SPACING_HZ;
         let timing = FrameTiming::new(fft_size, cell.cp)?;
@@ -196,7 +229,10 @@ impl SssTracker {
             })
             .collect();
         // The "orthogonal sequence that is not transmitted" of chapter Section 6.2.3: another
-        // cell's SSS whose inner product with ours is exactly zero (the first such one).
+        // cell's SSS, the one least correlated with ours, with what is left of ours in it
+        // projected out (no SSS of our root is exactly orthogonal to every other: for some
+        // cells the best has an inner product of 2, a constant leak of our own SSS at -30 dB
+        // that capped the C/N0 estimate near 50 dB-Hz), scaled back to our sequence's norm.
         let mut unused = Vec::new();
         let mut best_dot = f32::MAX;
         'search: for n1 in (0..168u16).filter(|&n1| n1 != cell.n_id_1) {
@@ -212,6 +248,7 @@ impl SssTracker {
                 }
             }
         }
+        let unused = orthogonal_to(&unused, &d);
         let half_spacing_s = 0.5 * cfg.early_late_chips / SSS_BANDWIDTH_HZ;
         // |R'(Delta)| of R(tau) = (1/62) sum cos(2 pi f_k tau).
         let slope = replica
@@ -226,6 +263,16 @@ impl SssTracker {
         let mut pll = FllAssistedPll::new(cfg.pll_bandwidth_hz, cfg.fll_bandwidth_hz, T_SUB_S)
             .map_err(dsp)?;
         pll.set_frequency_rad_s(2.0 * std::f64::consts::PI * cell.cfo_hz);
+        let pull_in_epochs = (cfg.pull_in_s / T_SUB_S).round();
+        let pull_in = if pull_in_epochs >= 1.0 {
+            let mut fll =
+                FllAssistedPll::new(cfg.pll_bandwidth_hz, cfg.pull_in_fll_bandwidth_hz, T_SUB_S)
+                    .map_err(dsp)?;
+            fll.set_frequency_rad_s(2.0 * std::f64::consts::PI * cell.cfo_hz);
+            Some((fll, pull_in_epochs as usize))
+        } else {
+            None
+        };
         let dll = match cfg.dll_order {
             DllOrder::First => DllFilter::first_order(cfg.dll_bandwidth_hz, 1.0, T_SUB_S),
             DllOrder::Second => DllFilter::second_order(cfg.dll_bandwidth_hz, T_SUB_S),
@@ -248,6 +295,7 @@ impl SssTracker {
             r_half,
             cfg,
             pll,
+            pull_in,
             dll,
             frame_start_s: cell.frame_start as f64 / fs,
             doppler_hz: cell.cfo_hz,
@@ -365,12 +413,17 @@ impl SssTracker {
         let window = match others.filter(|c| !c.is_empty()) {
             None => &samples[n0 - offset..n0 - offset + n],
             Some(c) => {
-                // The other cells' SSS and PSS symbols around this window, fitted over their
-                // own useful parts: two symbols either side suffice.
+                // The other cells' SSS and PSS symbols around this window (two symbols either
+                // side suffice) are subtracted.
                 let a = n0.saturating_sub(2 * n).max(offset);
                 let b = (n0 + 3 * n).min(offset + samples.len());
                 let mut region = samples[a - offset..b - offset].to_vec();
-                c.cancel_keeping(&mut region, a, Some(&self.as_interferer()))?;
+                // Fitted over the correlation window alone (inside every nearby cell's
+                // prefix): over the whole region the fit took in the cells' data and their
+                // neighbouring symbols, and a same-root neighbour 3 us away was left at about
+                // -15 dB, beating with this cell (a 2 m, 0.9 Hz wander in the 6.4.2 scene).
+                let fit = n0 - a..n0 - a + n;
+                c.cancel_keeping(&mut region, a, Some(&self.as_interferer()), Some(fit))?;
                 cleaned = region;
                 &cleaned[n0 - a..n0 - a + n]
             }
@@ -423,7 +476,18 @@ impl SssTracker {
                 (early.norm_sqr() - late.norm_sqr()) / (4.0 * self.slope * self.r_half * a2)
             }
         };
-        let omega = self.pll.update(e_pll, e_fll);
+        let omega = match &mut self.pull_in {
+            Some((fll, left)) => {
+                let omega = fll.update(0.0, e_fll);
+                *left -= 1;
+                if *left == 0 {
+                    self.pll.set_frequency_rad_s(omega);
+                    self.pull_in = None;
+                }
+                omega
+            }
+            None => self.pll.update(e_pll, e_fll),
+        };
         let v_dll = self.dll.update(e_dll);
         let used = self.frame_start_s;
         let aiding_doppler = if self.cfg.carrier_hz.is_some() {
@@ -450,6 +514,32 @@ impl SssTracker {
 #[cfg(test)]
 mod tests {
     use super::window_start;
+
+    #[test]
+    fn the_untransmitted_sequence_is_orthogonal_to_ours() {
+        use crate::sss::{SssSubframe, sss_sequence};
+        // For every cell of root 0, ours against the sequence the tracker picks.
+        let mut worst = 0.0f64;
+        let mut leaky = 0;
+        for n1 in 0..168u16 {
+            let d = sss_sequence(n1, 0, SssSubframe::Zero).unwrap();
+            let best = (0..168u16)
+                .filter(|&m| m != n1)
+                .map(|m| sss_sequence(m, 0, SssSubframe::Zero).unwrap())
+                .min_by_key(|c| c.iter().zip(&d).map(|(a, b)| a * b).sum::<f32>().abs() as i32)
+                .unwrap();
+            if best.iter().zip(&d).map(|(a, b)| a * b).sum::<f32>() != 0.0 {
+                leaky += 1;
+            }
+            let u = super::orthogonal_to(&best, &d);
+            let dot: f64 = u.iter().zip(&d).map(|(a, b)| f64::from(a * b)).sum();
+            let norm: f64 = u.iter().map(|a| f64::from(a * a)).sum();
+            assert!((norm - 62.0).abs() < 1e-3, "{norm}");
+            worst = worst.max(dot.abs());
+        }
+        assert!(worst < 1e-4, "{worst}");
+        eprintln!("{leaky} of 168 cells had no exactly orthogonal SSS of subframe 0");
+    }
 
     #[test]
     fn the_window_sits_inside_every_prefix_when_it_can() {
