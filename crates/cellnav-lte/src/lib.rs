@@ -93,6 +93,7 @@
 
 pub mod cell_search;
 pub mod cfo;
+pub mod cfo_alias;
 mod channel;
 pub mod channel_estimate;
 pub mod control;

@@ -12,11 +12,14 @@
 //! `c` times the code (frame) start time and so are ambiguous modulo `c * 10 ms` = 2998 km,
 //! like GPS code phases; differences between cells are what navigation uses (chapter eq. (10)).
 //!
-//! Limits: a lost cell is not re-acquired; the search finds the strongest cell blindly and
-//! others only by identity (configured, or from SIB4); only the first cell's SI is decoded;
-//! a much weaker neighbour's acquisition CFO can be off by a multiple of 100 Hz (the stronger
-//! cell biases the CP estimate and the 10 ms FLL cannot resolve `1 / T_sub` aliases), which
-//! leaves its timing intact.
+//! A lost cell is searched for again by identity (every `research_interval_s`, or blindly
+//! with the rest when no cell is tracked) and, found, takes its old channel's place: a new
+//! [`ReceiverEvent::CellFound`], its lock time from zero.
+//!
+//! Limits: the search finds the strongest cell blindly and others only by identity
+//! (configured, or from SIB4); only the first cell's SI is decoded; a cell's carrier offset is
+//! known modulo 100 Hz from its sync signals, the multiple comes from the CRS alias test of
+//! [`crate::cfo_alias`], for FDD cells only.
 //!
 //! # Example
 //! ```
@@ -49,6 +52,7 @@
 
 use crate::cell_search::{CellSearchConfig, CellSearchResult, decode_mib, search_known_cell};
 use crate::cfo::mix;
+use crate::cfo_alias::cfo_alias;
 use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
 use crate::crs_detect::{CrsReport, detect_from_crs};
@@ -332,20 +336,43 @@ impl LteReceiver {
         self.step(true)
     }
 
-    /// Configured and SIB4 neighbours not tracked yet.
+    /// Configured and SIB4 neighbours, and cells lost, not tracked now: searched for by
+    /// identity.
     fn missing_neighbours(&self) -> Vec<u16> {
+        let lost = self
+            .channels
+            .iter()
+            .filter(|c| !c.status.tracking)
+            .map(|c| &c.status.cell.cell_id);
         let mut out: Vec<u16> = Vec::new();
-        for &p in self.cfg.neighbour_pcis.iter().chain(&self.si_neighbours) {
-            if !out.contains(&p) && !self.channels.iter().any(|c| c.status.cell.cell_id == p) {
+        for &p in self
+            .cfg
+            .neighbour_pcis
+            .iter()
+            .chain(&self.si_neighbours)
+            .chain(lost)
+        {
+            if !out.contains(&p) && !self.is_tracked(p) {
                 out.push(p);
             }
         }
         out
     }
 
-    /// No cell yet, or a configured / SIB4 neighbour not yet found.
+    fn is_tracked(&self, cell_id: u16) -> bool {
+        self.channels
+            .iter()
+            .any(|c| c.status.tracking && c.status.cell.cell_id == cell_id)
+    }
+
+    /// No cell tracked (none found yet, or every one lost): the blind search is due.
+    fn none_tracked(&self) -> bool {
+        !self.channels.iter().any(|c| c.status.tracking)
+    }
+
+    /// No cell tracked, or a configured / SIB4 neighbour or a lost cell not tracked now.
     fn cells_missing(&self) -> bool {
-        self.channels.is_empty() || !self.missing_neighbours().is_empty()
+        self.none_tracked() || !self.missing_neighbours().is_empty()
     }
 
     fn frame_len(&self) -> usize {
@@ -362,7 +389,7 @@ impl LteReceiver {
             Some(prev) => {
                 let missing = self.cells_missing();
                 // Without a cell, slide by a frame; with one, retry neighbours now and then.
-                let interval = if self.channels.is_empty() {
+                let interval = if self.none_tracked() {
                     self.frame_len()
                 } else {
                     ((self.cfg.research_interval_s * self.rate_hz) as usize).max(search_len)
@@ -467,7 +494,7 @@ impl LteReceiver {
         };
         let half = self.frame_len() / 2;
         let mut targets: Vec<Option<u16>> = Vec::new();
-        if self.channels.is_empty() {
+        if self.none_tracked() {
             targets.push(None);
         }
         targets.extend(self.missing_neighbours().into_iter().map(Some));
@@ -479,7 +506,7 @@ impl LteReceiver {
             let known: Vec<usize> = self
                 .channels
                 .iter()
-                .filter(|_| !cleaned_stretch)
+                .filter(|c| !cleaned_stretch && c.status.tracking)
                 .map(|c| {
                     let f = (c.tracker.frame_start_s() * self.rate_hz).round() as i64;
                     let pss = FrameTiming::new(self.fft_size, c.status.cell.cp)
@@ -495,14 +522,7 @@ impl LteReceiver {
                 Some(p) => search_known_cell(x, self.fft_size, &self.cfg.search, p, &known),
             };
             let cell = match found {
-                Ok(c)
-                    if !self
-                        .channels
-                        .iter()
-                        .any(|ch| ch.status.cell.cell_id == c.cell_id) =>
-                {
-                    c
-                }
+                Ok(c) if !self.is_tracked(c.cell_id) => c,
                 Ok(_) => continue,
                 Err(e) => {
                     self.last_search_error = Some(e);
@@ -514,6 +534,11 @@ impl LteReceiver {
             let mut cell = cell;
             if target.is_some() {
                 cell.frame_start = refine_frame_start_by_sss(x, self.fft_size, &cell)?;
+            }
+            // The n x 100 Hz alias of its offset from its CRS (another cell's CP can bias the
+            // acquisition's choice by hundreds of Hz; the loops cannot see it).
+            if let Some(a) = cfo_alias(x, self.fft_size, &cell)? {
+                cell.cfo_hz += a.shift_hz;
             }
             let mib = decode_mib(x, self.fft_size, &cell).ok();
             let crs = match mib {
@@ -542,7 +567,15 @@ impl LteReceiver {
                     decode: d.clone(),
                 });
             }
-            self.channels.push(Channel {
+            // A lost cell found again takes its old channel's place (the first cell stays
+            // first, for its SI) and keeps its system information.
+            let lost = self
+                .channels
+                .iter()
+                .position(|c| c.status.cell.cell_id == abs.cell_id);
+            let system_information =
+                lost.and_then(|i| self.channels[i].status.system_information.clone());
+            let channel = Channel {
                 status: CellStatus {
                     doppler_hz: abs.cfo_hz,
                     cell: abs,
@@ -551,7 +584,7 @@ impl LteReceiver {
                     cn0_db_hz: None,
                     lock_time_s: 0.0,
                     tracking: true,
-                    system_information: None,
+                    system_information,
                 },
                 tracker,
                 epochs: 0,
@@ -559,7 +592,11 @@ impl LteReceiver {
                 n_rb,
                 crs: CrsSmoother::default(),
                 last_output: None,
-            });
+            };
+            match lost {
+                Some(i) => self.channels[i] = channel,
+                None => self.channels.push(channel),
+            }
         }
         Ok(())
     }

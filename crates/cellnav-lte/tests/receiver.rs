@@ -169,17 +169,12 @@ fn two_enodebs_are_found_tracked_and_ranged_as_eq41_predicts() {
         }
         eprintln!("PCI {}: MIB decoded: {}", e.pci, c.mib.is_some());
         // Within 2 Hz (the PLL's jitter with the other cell's SSS as interference) of the
-        // truth, or, for the neighbour, of an alias n / T_sub = n x 100 Hz away: its
-        // acquisition CFO comes out a few hundred Hz off (the stronger cell biases the CP
-        // estimate, see the report) and the 10 ms FLL cannot tell such aliases apart.
+        // truth, the neighbour too: its acquisition CFO comes out a few hundred Hz off (the
+        // stronger cell biases the CP estimate) and the 10 ms loops cannot tell n x 100 Hz
+        // aliases apart; the CRS alias test (`cfo_alias`) puts it back.
         let err = c.doppler_hz - e.doppler_hz;
-        let alias = if e.pci == 150 {
-            0.0
-        } else {
-            (err / 100.0).round() * 100.0
-        };
         eprintln!("PCI {}: Doppler error {err:.2} Hz", e.pci);
-        assert!((err - alias).abs() < 2.0, "{}: {}", e.pci, c.doppler_hz);
+        assert!(err.abs() < 2.0, "{}: {}", e.pci, c.doppler_hz);
         assert!(c.tracking);
     }
     let mut tail_cn0 = Vec::new();
@@ -251,6 +246,93 @@ fn two_enodebs_are_found_tracked_and_ranged_as_eq41_predicts() {
     // 72 of 128 bins): SINR 1 / 0.43 = 3.7 dB against 0.25 / 1.18 = -6.7 dB, 10.4 dB apart.
     let d = tail_cn0[0] - tail_cn0[1];
     assert!((d - 10.4).abs() < 2.0, "C/N0 difference {d} dB");
+}
+
+/// The cell goes quiet for 1.2 s (noise only: a tunnel; the running C/N0 takes about 0.5 s
+/// to fall below the 20 dB-Hz threshold, then 0.5 s below it declare the loss) and comes back: the receiver
+/// declares it lost, finds it again once it is back, and ranges it as before.
+#[test]
+fn a_lost_cell_is_found_again_when_it_returns() {
+    let enb = Enb {
+        pci: 412,
+        ports: 2,
+        amplitude: 1.0,
+        delay: 3210.3,
+        doppler_hz: -876.0,
+    };
+    let (frames, quiet) = (300, 50..170);
+    let mut x = scene(std::slice::from_ref(&enb), frames, 5.0);
+    let clean = enb_signal(&enb, frames);
+    let quiet_samples = quiet.start * FRAME as usize..quiet.end * FRAME as usize;
+    for i in quiet_samples.clone() {
+        x[i] -= clean[i];
+    }
+    let mut cfg = ReceiverConfig::new(FS);
+    cfg.pseudorange_rate_hz = 100.0;
+    cfg.si_decode_s = 0.0;
+    cfg.tracking = TrackingConfig {
+        dll_bandwidth_hz: 5.0,
+        ..Default::default()
+    };
+    let mut rx = LteReceiver::new(cfg).unwrap();
+    let events = run(&mut rx, &x, 4096);
+    let found_at: Vec<f64> = events
+        .iter()
+        .filter_map(|e| match e {
+            ReceiverEvent::CellFound(c) if c.cell_id == enb.pci => Some(c.frame_start as f64 / FS),
+            _ => None,
+        })
+        .collect();
+    let lost_at: Vec<f64> = events
+        .iter()
+        .filter_map(|e| match e {
+            ReceiverEvent::Lost {
+                cell_id, time_s, ..
+            } if *cell_id == enb.pci => Some(*time_s),
+            _ => None,
+        })
+        .collect();
+    eprintln!("found at {found_at:?} s, lost at {lost_at:?} s");
+    let (q0, q1) = (quiet.start as f64 * 0.01, quiet.end as f64 * 0.01);
+    assert_eq!(lost_at.len(), 1, "lost once");
+    assert!(lost_at[0] > q0 && lost_at[0] < q1, "lost while quiet");
+    assert_eq!(found_at.len(), 2, "found, then found again");
+    // Found again within 0.1 s of its return (the blind search slides by a frame).
+    assert!(
+        found_at[1] > q1 - 0.03 && found_at[1] < q1 + 0.1,
+        "{}",
+        found_at[1]
+    );
+    let cells = rx.cells();
+    assert_eq!(cells.len(), 1, "the channel is reused, not duplicated");
+    assert!(cells[0].tracking);
+    assert!(
+        (cells[0].doppler_hz - enb.doppler_hz).abs() < 2.0,
+        "{}",
+        cells[0].doppler_hz
+    );
+    // Ranged as before: settled epochs after the return (lock time from zero again) within
+    // 3 sigma of the delay on average.
+    let tail: Vec<&PseudorangeEpoch> = events
+        .iter()
+        .filter_map(|ev| match ev {
+            ReceiverEvent::Pseudorange(p) if p.code_start_s > q1 && p.lock_time_s > 0.8 => Some(p),
+            _ => None,
+        })
+        .collect();
+    assert!(tail.len() >= 30, "{} epochs after the return", tail.len());
+    let mean = tail
+        .iter()
+        .map(|p| timing_error_s(p.code_start_s, enb.delay))
+        .sum::<f64>()
+        / tail.len() as f64;
+    let sigma_s = tail.iter().map(|p| p.sigma_m).sum::<f64>() / tail.len() as f64 / 299_792_458.0;
+    eprintln!(
+        "after the return: mean error {:.2} ns, sigma {:.2} ns",
+        mean * 1e9,
+        sigma_s * 1e9
+    );
+    assert!(mean.abs() < 3.0 * sigma_s + 2e-9, "mean {mean}");
 }
 
 #[test]
