@@ -257,8 +257,17 @@ fn bad_configs_name_the_field() {
     );
 }
 
-/// One 5 MHz eNodeB 800 m from a parked car, received at 7.68 Msps through `channel`.
-fn multipath_scene(channel: MultipathChannel) -> (LteSignalSource, LteReceiver) {
+/// One eNodeB of `bandwidth_mhz` 800 m from a parked car, received through `channel` at the
+/// bandwidth's Table 4 rate (7.68 Msps at 5 MHz, 30.72 Msps at 20 MHz).
+fn multipath_scene(
+    channel: MultipathChannel,
+    bandwidth_mhz: u32,
+) -> (LteSignalSource, LteReceiver) {
+    let rate = match bandwidth_mhz {
+        5 => 7.68e6,
+        20 => 30.72e6,
+        other => panic!("no rate for {other} MHz in these tests"),
+    };
     let text = r#"
         name = "lte_multipath"
         duration_s = 3
@@ -270,18 +279,19 @@ fn multipath_scene(channel: MultipathChannel) -> (LteSignalSource, LteReceiver) 
         position_m = [800, 0, 30]
         carrier_hz = 1955e6
         pci = 301
-        lte_bandwidth_mhz = 5
+        lte_bandwidth_mhz = BW
         [[vehicles]]
         id = "car"
         role = "navigator"
         trajectory = { type = "static", position_m = [0, 0, 1.5] }
     "#;
-    let s = Scenario::from_toml_str(text, "lte_multipath.toml").expect("valid");
+    let text = text.replace("BW", &bandwidth_mhz.to_string());
+    let s = Scenario::from_toml_str(&text, "lte_multipath.toml").expect("valid");
     let mut cfg = LteSignalConfig::new("car");
-    cfg.sample_rate_hz = Some(7.68e6);
+    cfg.sample_rate_hz = Some(rate);
     cfg.multipath = Some(channel);
     let src = LteSignalSource::new(&s, &cfg).expect("source");
-    let mut rc = ReceiverConfig::new(7.68e6);
+    let mut rc = ReceiverConfig::new(rate);
     rc.pseudorange_rate_hz = 100.0;
     // The receiver knows what it is tuned to: carrier-aided loops, and the CRS smoothing
     // carried by the carrier.
@@ -295,8 +305,12 @@ fn multipath_scene(channel: MultipathChannel) -> (LteSignalSource, LteReceiver) 
 
 /// RMS timing errors (m) of the SSS-only and the CRS first-peak pseudoranges over the settled
 /// epochs (lock time above 1 s), and how many epochs had a CRS correction.
-fn sss_and_crs_errors(channel: MultipathChannel, label: &str) -> (f64, f64, usize) {
-    let (mut src, mut rx) = multipath_scene(channel);
+fn sss_and_crs_errors(
+    channel: MultipathChannel,
+    bandwidth_mhz: u32,
+    label: &str,
+) -> (f64, f64, usize) {
+    let (mut src, mut rx) = multipath_scene(channel, bandwidth_mhz);
     let (events, truths, synth_s) = run(&mut src, &mut rx, 250);
     assert!(
         !events
@@ -364,7 +378,7 @@ fn crs_first_peak_beats_sss_in_two_ray_multipath() {
         profile: DelayProfile::Custom(vec![ray(0.0, 0.0, 0.0), ray(0.5e-6, -1.0, 2.0)]),
         fading: Fading::Static,
     };
-    let (sss, crs, n) = sss_and_crs_errors(channel, "two-ray (0 dB, -1 dB at 0.5 us)");
+    let (sss, crs, n) = sss_and_crs_errors(channel, 5, "two-ray (0 dB, -1 dB at 0.5 us)");
     assert!(n >= 100, "{n} CRS corrections");
     assert!(sss >= 3.0 * crs, "SSS rms {sss:.2} m vs CRS rms {crs:.2} m");
 }
@@ -374,7 +388,8 @@ fn crs_first_peak_beats_sss_in_two_ray_multipath() {
 /// rms 61.2 m, CRS first peak 29.5 m (mean 29.3 m, sd 3.4 m), ratio 2.1 (0.9 with the
 /// unsmoothed per-frame correction): the 4.5 MHz of CRS of a 5 MHz cell cannot resolve
 /// ETU's 0-230 ns cluster, so the first peak lands inside it, 29 m late on average; smoothing
-/// takes out the scatter, not that bias. Kept, not weakened; run with `-- --ignored`.
+/// takes out the scatter, not that bias. Kept, not weakened; run with `-- --ignored`. At the
+/// chapter's 20 MHz the same channel gives 4.6x (`crs_first_peak_beats_sss_in_etu_at_20_mhz`).
 #[test]
 #[ignore = "fails: CRS first peak is not 3x better than SSS on ETU at 5 MHz (ratio 2.1: a 29 m bias inside the unresolved 0-230 ns cluster)"]
 fn crs_first_peak_beats_sss_in_etu() {
@@ -384,7 +399,24 @@ fn crs_first_peak_beats_sss_in_etu() {
             max_doppler_hz: 5.0,
         },
     };
-    let (sss, crs, n) = sss_and_crs_errors(channel, "ETU, Rayleigh 5 Hz");
+    let (sss, crs, n) = sss_and_crs_errors(channel, 5, "ETU at 5 MHz, Rayleigh 5 Hz");
+    assert!(n >= 100, "{n} CRS corrections");
+    assert!(sss >= 3.0 * crs, "SSS rms {sss:.2} m vs CRS rms {crs:.2} m");
+}
+
+/// ETU (5 Hz Rayleigh fading) at the chapter's bandwidth, 20 MHz (Section 6.4.1: the eNodeBs
+/// of Figures 50-51 transmit 20 MHz), received at 30.72 Msps: the 18 MHz of CRS resolve the
+/// cluster's first taps (55 ns), the SSS's 945 kHz do not. Measured: SSS-only rms 61.4 m, CRS
+/// first peak 13.3 m (mean 13.2 m, sd 1.7 m), ratio 4.6.
+#[test]
+fn crs_first_peak_beats_sss_in_etu_at_20_mhz() {
+    let channel = MultipathChannel {
+        profile: DelayProfile::Etu,
+        fading: Fading::Rayleigh {
+            max_doppler_hz: 5.0,
+        },
+    };
+    let (sss, crs, n) = sss_and_crs_errors(channel, 20, "ETU at 20 MHz, Rayleigh 5 Hz");
     assert!(n >= 100, "{n} CRS corrections");
     assert!(sss >= 3.0 * crs, "SSS rms {sss:.2} m vs CRS rms {crs:.2} m");
 }
