@@ -145,6 +145,8 @@ fn table(rx: &LteReceiver, counts: &BTreeMap<u16, usize>) -> String {
         ("Ng", Align::Right),
         ("SFN", Align::Right),
         ("pseudoranges", Align::Right),
+        ("CRS-rejected", Align::Right),
+        ("state", Align::Left),
     ]);
     let dash = || "-".to_owned();
     for c in rx.cells() {
@@ -188,6 +190,8 @@ fn table(rx: &LteReceiver, counts: &BTreeMap<u16, usize>) -> String {
                 .copied()
                 .unwrap_or(0)
                 .to_string(),
+            c.crs_rejected.to_string(),
+            if c.tracking { "tracking" } else { "lost" }.to_owned(),
         ]);
     }
     t.render()

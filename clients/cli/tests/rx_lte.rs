@@ -78,6 +78,8 @@ fn signal_1_92m_table_and_pseudorange_csv() {
     );
     assert_eq!((field(&r, "duplex"), field(&r, "CP")), ("FDD", "normal"));
     assert_eq!((field(&r, "PHICH"), field(&r, "Ng")), ("normal", "1"));
+    assert_eq!(field(&r, "state"), "tracking");
+    assert!(field(&r, "CRS-rejected").parse::<usize>().is_ok());
     let csv = std::fs::read_to_string(&out).unwrap();
     let mut lines = csv.lines();
     assert!(

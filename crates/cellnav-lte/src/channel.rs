@@ -181,6 +181,7 @@ pub(crate) fn track(
         });
         ch.last_output = Some((epoch.frame_start_s, epoch.doppler_hz));
         let smoothed = tau.and_then(|r| ch.crs.update(epoch.frame_start_s, r, advance, k));
+        ch.status.crs_rejected = ch.crs.rejected;
         events.push(ReceiverEvent::Pseudorange(PseudorangeEpoch {
             cell_id: ch.status.cell.cell_id,
             code_start_s: epoch.frame_start_s,

@@ -93,8 +93,8 @@ pub struct ReceiverConfig {
     /// Cancel the PSS and SSS of the cells already tracked before correlating another cell's
     /// SSS and before searching for more cells ([`crate::sync_cancel`]; default true).
     pub cancel_sync: bool,
-    /// A channel is dropped after `loss_epochs` consecutive frames below this C/N0 (default
-    /// 20 dB-Hz: a prompt SNR of 0 dB per 10 ms correlation).
+    /// A cell is declared lost (and searched for again) after `loss_epochs` consecutive frames
+    /// below this C/N0 (default 20 dB-Hz: a prompt SNR of 0 dB per 10 ms correlation).
     pub loss_cn0_db_hz: f64,
     /// See `loss_cn0_db_hz` (default 50 frames, 0.5 s).
     pub loss_epochs: usize,
@@ -147,6 +147,9 @@ pub struct CellStatus {
     pub tracking: bool,
     /// SIB1 / SIB4 of the cell, when decoded (the first cell only).
     pub system_information: Option<SystemInfo>,
+    /// CRS corrections rejected since the cell was found: first peaks beyond the 2 us the
+    /// smoothing takes (interference or noise, not the channel).
+    pub crs_rejected: usize,
 }
 
 /// One pseudorange measurement.
@@ -585,6 +588,7 @@ impl LteReceiver {
                     lock_time_s: 0.0,
                     tracking: true,
                     system_information,
+                    crs_rejected: 0,
                 },
                 tracker,
                 epochs: 0,
