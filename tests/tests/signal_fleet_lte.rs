@@ -303,6 +303,34 @@ async fn near_far_neighbour_from_sib4_reaches_the_navigator() {
     eprintln!("{weak}: {} clock estimates in the mapper", d.len());
     assert!(d.len() >= 5, "{weak}: {} clock estimates", d.len());
 
+    // The global identity a mapper's receiver decoded (its serving cell's SIB1: PLMN 001-01,
+    // cellIdentity = PCI in the synthesis) is in the mapper's REST state of that cell, and
+    // no other cell has one.
+    let mapper = format!("127.0.0.1:{}", fleet.mapper_http)
+        .parse()
+        .expect("address");
+    let list = http_client::get(mapper, "/v1/bts?system=lte", Duration::from_secs(5))
+        .await
+        .expect("bts list")
+        .json()
+        .expect("json");
+    let ids: Vec<(u64, String)> = list["items"]
+        .as_array()
+        .expect("items")
+        .iter()
+        .filter_map(|b| {
+            Some((
+                b["tx"]["pci"].as_u64()?,
+                b["tx"]["global_id"].as_str()?.to_owned(),
+            ))
+        })
+        .collect();
+    eprintln!("global identities in the mapper: {ids:?}");
+    assert!(!ids.is_empty(), "no global identity in {list}");
+    for (pci, id) in &ids {
+        assert_eq!(*id, format!("ecgi:001-01-{pci}"));
+    }
+
     // The navigator's latest WNLS solution used it (its residuals name every measurement).
     let nav = format!("127.0.0.1:{}", fleet.navigator_http)
         .parse()

@@ -42,6 +42,14 @@ impl SystemInfo {
             .collect()
     }
 
+    /// The cell's global identity (E-UTRAN CGI, TS 36.331 §6.3.4 `CellGlobalIdEUTRA`: the first
+    /// PLMN of SIB1 and the 28-bit `cellIdentity`) as `"ecgi:MCC-MNC-ECI"`, ECI in decimal;
+    /// `None` when SIB1 lists no PLMN.
+    pub fn global_cell_id(&self) -> Option<String> {
+        let (mcc, mnc) = self.sib1.mcc_mnc().into_iter().next()?;
+        Some(format!("ecgi:{mcc}-{mnc}-{}", self.sib1.cell_identity))
+    }
+
     /// Whether nothing more is expected: SIB1, and SIB4 when SIB1 schedules it.
     pub fn complete(&self) -> bool {
         self.sib4.is_some() || self.sib1.sib4_location().is_none()

@@ -215,6 +215,10 @@ fn sib4_neighbours_are_tracked_and_ranged() {
     let info = rx.cells()[0].system_information.clone().expect("SI status");
     assert_eq!(info.plmns(), vec!["001-01".to_owned()]);
     assert_eq!((info.sib1.tac, info.sib1.cell_identity), (7, 0x0012_3456));
+    assert_eq!(
+        info.global_cell_id().as_deref(),
+        Some("ecgi:001-01-1193046")
+    );
 
     // Pseudorange differences against the truth over the settled epochs (lock > 1.4 s).
     let prs = |pci: u16| -> Vec<PseudorangeEpoch> {

@@ -329,6 +329,8 @@ struct Meas {
 enum RxOut {
     Fix(u16, Meas),
     Lost(u16),
+    /// A cell's decoded global identity (LTE: the ECGI of its SIB1).
+    GlobalId(u16, String),
 }
 
 /// The receiver of one run.
@@ -419,6 +421,11 @@ impl Rx {
                 for e in rx.push(x).context("LTE receiver")? {
                     match e {
                         LteEvent::Lost { cell_id, .. } => out.push(RxOut::Lost(cell_id)),
+                        LteEvent::SystemInformation { cell_id, info } => {
+                            if let Some(id) = info.global_cell_id() {
+                                out.push(RxOut::GlobalId(cell_id, id));
+                            }
+                        }
                         // The DLL is still pulling in.
                         LteEvent::Pseudorange(p) if p.lock_time_s < *settle_s => {}
                         LteEvent::Pseudorange(p) => out.push(RxOut::Fix(
@@ -461,6 +468,8 @@ struct Run {
     samples: u64,
     rx: Rx,
     history: BTreeMap<u16, VecDeque<Meas>>,
+    /// Decoded global identities by channel code (kept when a channel is lost).
+    global_ids: BTreeMap<u16, String>,
     unwrapper: Unwrapper,
     next_epoch_ns: i64,
 }
@@ -485,6 +494,7 @@ impl Run {
             unwrapper: Unwrapper::new(rx.period_m()),
             rx,
             history: BTreeMap::new(),
+            global_ids: BTreeMap::new(),
             // The first multiple of the period at or after `from`.
             next_epoch_ns: from.div_euclid(period) * period
                 + if from.rem_euclid(period) == 0 {
@@ -537,6 +547,9 @@ impl Run {
                 RxOut::Fix(code, m) => self.history.entry(code).or_default().push_back(m),
                 RxOut::Lost(code) => {
                     self.history.remove(&code);
+                }
+                RxOut::GlobalId(code, id) => {
+                    self.global_ids.insert(code, id);
                 }
             }
         }
@@ -608,10 +621,11 @@ impl Run {
             let near = if frac <= 0.5 { a } else { b };
             let mut fix = near.fix.clone();
             fix.lock_time_s = (a.fix.lock_time_s + (t_s - a.t_s)).max(0.0);
-            let tx = match system {
+            let mut tx = match system {
                 LiveSystem::Cdma => TransmitterId::cdma(carrier_hz, code),
                 LiveSystem::Lte => TransmitterId::lte(carrier_hz, code),
             };
+            tx.global_id = self.global_ids.get(&code).cloned();
             if tx.validate().is_err() {
                 continue;
             }

@@ -380,6 +380,31 @@ fn near_far_neighbour_comes_from_sib4() {
         weak_settled >= 10,
         "{weak_settled} settled weak-neighbour epochs"
     );
+    // Each carrier's serving cell's global identity (its SIB1: PLMN 001-01, cellIdentity =
+    // PCI in the synthesis) on its measurements once decoded; neighbours have none (only the
+    // first cell's SI is decoded).
+    let ids: std::collections::BTreeSet<(String, Option<String>)> = nav
+        .iter()
+        .flat_map(|e| &e.pseudoranges)
+        .map(|m| (m.tx.key(), m.tx.global_id.clone()))
+        .collect();
+    eprintln!("global identities: {ids:?}");
+    let expected = format!("ecgi:001-01-{SERVING_PCI}");
+    assert!(
+        ids.contains(&(keys[&SERVING_PCI].clone(), Some(expected))),
+        "{ids:?}"
+    );
+    for (key, id) in &ids {
+        if let Some(id) = id {
+            let pci = key.rsplit("-pci").next().expect("pci");
+            assert_eq!(*id, format!("ecgi:001-01-{pci}"), "{key}");
+        }
+    }
+    assert!(
+        !ids.iter()
+            .any(|(k, g)| g.is_some() && *k == keys[&WEAK_PCI]),
+        "{ids:?}"
+    );
 
     // SI decoding off, no PCI given: the blind search's serving cell only.
     let options = LteOptions {

@@ -349,6 +349,13 @@ impl LteFrontend {
         for e in events {
             let ReceiverEvent::Pseudorange(p) = e else {
                 log_event(&e);
+                // The serving cell's global identity, from its SIB1, on its measurements.
+                if let ReceiverEvent::SystemInformation { cell_id, info } = &e
+                    && self.carrier_of.get(cell_id) == Some(&k)
+                    && let Some(id) = self.tx_ids.get_mut(cell_id)
+                {
+                    id.global_id = info.global_cell_id();
+                }
                 self.log.push(e);
                 continue;
             };
