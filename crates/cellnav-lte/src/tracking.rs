@@ -178,6 +178,38 @@ fn window_start(t_sss: f64, cp: usize, backoff: usize, others: &[(f64, usize)]) 
     }
 }
 
+/// Another cell's SSS (same root `n_id_2`, subframe 0 or 5) least correlated with `d`, the
+/// SSS of cell `n_id_1` (the first one found when one is exactly orthogonal), and that inner
+/// product.
+fn least_correlated_sss(n_id_1: u16, n_id_2: u8, d: &[f32]) -> Result<(Vec<f32>, f32), LteError> {
+    let mut best = (Vec::new(), f32::MAX);
+    for n1 in (0..168u16).filter(|&n1| n1 != n_id_1) {
+        for sf in [SssSubframe::Zero, SssSubframe::Five] {
+            let cand = sss_sequence(n1, n_id_2, sf)?;
+            let dot: f32 = cand.iter().zip(d).map(|(a, b)| a * b).sum::<f32>().abs();
+            if dot < best.1 {
+                best = (cand, dot);
+                if dot == 0.0 {
+                    return Ok(best);
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// The "orthogonal sequence that is not transmitted" of chapter Section 6.2.3 for the cell
+/// whose SSS (subframe 0) is `d`: [`least_correlated_sss`] with what is left of `d` in it
+/// projected out (no SSS of a root is exactly orthogonal to every other: the best leaves an
+/// inner product of 2, a constant leak of the cell's own SSS at -30 dB that capped the C/N0
+/// estimate near 50 dB-Hz), scaled back to `d`'s norm.
+fn untransmitted_sequence(n_id_1: u16, n_id_2: u8, d: &[f32]) -> Result<Vec<f32>, LteError> {
+    Ok(orthogonal_to(
+        &least_correlated_sss(n_id_1, n_id_2, d)?.0,
+        d,
+    ))
+}
+
 /// `u` minus its projection on `d`, scaled to `|d|`: exactly orthogonal to `d` (in `f64`).
 fn orthogonal_to(u: &[f32], d: &[f32]) -> Vec<f32> {
     let dd: f64 = d.iter().map(|&v| f64::from(v) * f64::from(v)).sum();
@@ -228,27 +260,7 @@ impl SssTracker {
                 (k, subcarrier_freq_hz(k, 6), d[n])
             })
             .collect();
-        // The "orthogonal sequence that is not transmitted" of chapter Section 6.2.3: another
-        // cell's SSS, the one least correlated with ours, with what is left of ours in it
-        // projected out (no SSS of our root is exactly orthogonal to every other: for some
-        // cells the best has an inner product of 2, a constant leak of our own SSS at -30 dB
-        // that capped the C/N0 estimate near 50 dB-Hz), scaled back to our sequence's norm.
-        let mut unused = Vec::new();
-        let mut best_dot = f32::MAX;
-        'search: for n1 in (0..168u16).filter(|&n1| n1 != cell.n_id_1) {
-            for sf in [SssSubframe::Zero, SssSubframe::Five] {
-                let cand = sss_sequence(n1, cell.n_id_2, sf)?;
-                let dot: f32 = cand.iter().zip(&d).map(|(a, b)| a * b).sum::<f32>().abs();
-                if dot < best_dot {
-                    best_dot = dot;
-                    unused = cand;
-                    if dot == 0.0 {
-                        break 'search;
-                    }
-                }
-            }
-        }
-        let unused = orthogonal_to(&unused, &d);
+        let unused = untransmitted_sequence(cell.n_id_1, cell.n_id_2, &d)?;
         let half_spacing_s = 0.5 * cfg.early_late_chips / SSS_BANDWIDTH_HZ;
         // |R'(Delta)| of R(tau) = (1/62) sum cos(2 pi f_k tau).
         let slope = replica
@@ -518,27 +530,22 @@ mod tests {
     #[test]
     fn the_untransmitted_sequence_is_orthogonal_to_ours() {
         use crate::sss::{SssSubframe, sss_sequence};
-        // For every cell of root 0, ours against the sequence the tracker picks.
+        // For every cell of root 0, ours against the sequence the tracker uses.
         let mut worst = 0.0f64;
         let mut leaky = 0;
         for n1 in 0..168u16 {
             let d = sss_sequence(n1, 0, SssSubframe::Zero).unwrap();
-            let best = (0..168u16)
-                .filter(|&m| m != n1)
-                .map(|m| sss_sequence(m, 0, SssSubframe::Zero).unwrap())
-                .min_by_key(|c| c.iter().zip(&d).map(|(a, b)| a * b).sum::<f32>().abs() as i32)
-                .unwrap();
-            if best.iter().zip(&d).map(|(a, b)| a * b).sum::<f32>() != 0.0 {
+            if super::least_correlated_sss(n1, 0, &d).unwrap().1 != 0.0 {
                 leaky += 1;
             }
-            let u = super::orthogonal_to(&best, &d);
+            let u = super::untransmitted_sequence(n1, 0, &d).unwrap();
             let dot: f64 = u.iter().zip(&d).map(|(a, b)| f64::from(a * b)).sum();
             let norm: f64 = u.iter().map(|a| f64::from(a * a)).sum();
             assert!((norm - 62.0).abs() < 1e-3, "{norm}");
             worst = worst.max(dot.abs());
         }
         assert!(worst < 1e-4, "{worst}");
-        eprintln!("{leaky} of 168 cells had no exactly orthogonal SSS of subframe 0");
+        eprintln!("{leaky} of 168 cells had no exactly orthogonal SSS of their root");
     }
 
     #[test]
