@@ -99,7 +99,6 @@ pub fn cfo_alias(
     if windows == 0 {
         return Ok(None);
     }
-    let y = mix(x, -cell.cfo_hz, fs);
     // pilots[w][symbol][m]: (t, Y r*) for every slot of window w.
     let n_pilots = 12; // 2 per resource block of the central 6
     let mut pilots = vec![vec![vec![Vec::new(); n_pilots]; 2]; windows];
@@ -109,13 +108,21 @@ pub fn cfo_alias(
             let ns = j.rem_euclid(20) as usize;
             for (c, &l) in symbols.iter().enumerate() {
                 let st = start_of(j, l);
-                let v = ofdm.demodulate_symbol(&y[st as usize..st as usize + fft_size])?;
+                // The cell's offset removed from this symbol alone, its phase at `st` restored
+                // (as if the whole stretch had been mixed from its first sample).
+                let seg = &x[st as usize..st as usize + fft_size];
+                let v = ofdm.demodulate_symbol(&mix(seg, -cell.cfo_hz, fs))?;
                 let t = st as f64 / fs;
+                let phase = Complex32::from_polar(
+                    1.0,
+                    (-2.0 * std::f64::consts::PI * cell.cfo_hz * t)
+                        .rem_euclid(2.0 * std::f64::consts::PI) as f32,
+                );
                 for (m, e) in crs_elements(0, ns, l, cell.cell_id, 6, cell.cp)?
                     .iter()
                     .enumerate()
                 {
-                    let z = v[e.k] * e.value.conj();
+                    let z = v[e.k] * e.value.conj() * phase;
                     window[c][m].push((t, Complex64::new(z.re as f64, z.im as f64)));
                 }
             }
