@@ -20,6 +20,10 @@
 //!
 //! Run: `cargo test -p cellnav-lte --test dll_monte_carlo -- --nocapture`.
 
+mod common;
+
+use common::gaussian;
+
 use cellnav_lte::cell_search::CellSearchResult;
 use cellnav_lte::frame::{DuplexMode, FrameTiming, sss_symbols};
 use cellnav_lte::ofdm::{CyclicPrefix, Ofdm};
@@ -28,7 +32,7 @@ use cellnav_lte::sss::{SssSubframe, sss_sequence};
 use cellnav_lte::tracking::{DllDiscriminator, DllOrder, SssTracker, T_SUB_S, TrackingConfig};
 use num_complex::Complex32;
 use rand_chacha::ChaCha8Rng;
-use rand_core::{Rng, SeedableRng};
+use rand_core::SeedableRng;
 
 const N: usize = 128;
 const FS: f64 = 1.92e6;
@@ -38,12 +42,6 @@ const CELL_ID: u16 = 301;
 const DELAY: f64 = 1000.37;
 /// The bound on the ratio of the measured to the predicted standard deviation.
 const BOUND: f64 = 0.15;
-
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1 = ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
-    let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
 
 /// Grid subcarrier (6 RB) and signed frequency of SSS element `n`.
 fn sss_subcarrier(n: usize) -> (usize, f64) {

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::read_cf32;
+use common::{gaussian, read_cf32};
 
 use cellnav_lte::cfo::mix;
 use cellnav_lte::frame::DuplexMode;
@@ -15,17 +15,11 @@ use cellnav_lte::tracking::TrackingConfig;
 use cellnav_lte::transmitter::{CellConfig, build_frame, modulate_frame};
 use num_complex::Complex32;
 use rand_chacha::ChaCha8Rng;
-use rand_core::{Rng, SeedableRng};
+use rand_core::SeedableRng;
 use rustfft::FftPlanner;
 
 const FS: f64 = 1.92e6;
 const FRAME: f64 = 19_200.0;
-
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1 = ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
-    let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
 
 /// An eNodeB: identity, ports, amplitude, delay (samples, fractional), Doppler (Hz).
 struct Enb {

@@ -1,6 +1,10 @@
 //! SSS tracking loops (chapter Section 6.2.3) on a synthetic signal with a fractional delay and
 //! a residual carrier offset.
 
+mod common;
+
+use common::gaussian;
+
 use cellnav_lte::cell_search::{CellSearchConfig, search_cell};
 use cellnav_lte::cfo::mix;
 use cellnav_lte::ofdm::CyclicPrefix;
@@ -8,16 +12,10 @@ use cellnav_lte::tracking::{SssTracker, TrackingConfig};
 use cellnav_lte::transmitter::{CellConfig, build_frame, modulate_frame};
 use num_complex::Complex32;
 use rand_chacha::ChaCha8Rng;
-use rand_core::{Rng, SeedableRng};
+use rand_core::SeedableRng;
 use rustfft::FftPlanner;
 
 const FS: f64 = 1.92e6;
-
-fn gaussian(rng: &mut ChaCha8Rng) -> f64 {
-    let u1 = ((rng.next_u64() >> 11) as f64 + 1.0) / (1u64 << 53) as f64;
-    let u2 = (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
-    (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
 
 /// `frames` frames of cell 123 (1.4 MHz, FDD, 1 port) delayed by `delay_samples` (fractional,
 /// applied as a linear phase in the frequency domain over the whole, periodic, buffer), with a
