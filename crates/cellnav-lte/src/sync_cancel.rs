@@ -21,8 +21,9 @@
 //! loops fit over their correlation window alone, placed inside every nearby cell's prefix,
 //! where the cells' data on other subcarriers and their neighbouring symbols are orthogonal
 //! to the sync symbols (fitted over the five symbols around it, a same-root neighbour 3 us
-//! away was left at about -15 dB); the search fits over its whole stretch. The fit also takes the projection of other signals onto this symbol: about
-//! `1 / 62` of their power (-18 dB), so what is removed from another cell is itself 36 dB down.
+//! away was left at about -15 dB); the search fits over its whole stretch. The fit also takes
+//! the projection of other signals onto this symbol: about `1 / 62` of their power (-18 dB),
+//! so what is removed from another cell is itself 36 dB down.
 
 use crate::cell_search::CellSearchResult;
 use crate::crs_timing::subcarrier_freq_hz;
