@@ -72,9 +72,19 @@ pub struct RxLteArgs {
     /// the DLL.
     #[arg(long, value_name = "HZ")]
     pub center_frequency: Option<f64>,
-    /// Neighbour cell identities to search for (comma-separated PCIs, e.g. from a SIB).
+    /// Neighbour cell identities to search for (comma-separated PCIs, e.g. from a SIB); each
+    /// is searched for and reported only when found and confirmed.
     #[arg(long, value_delimiter = ',', value_name = "PCI,...")]
     pub neighbours: Vec<u16>,
+    /// Carrier offsets searched: +-HZ (an rtl-sdr without a TCXO is tens of ppm off).
+    #[arg(long, default_value_t = 200e3, value_name = "HZ")]
+    pub max_cfo: f64,
+    /// Stretch of the recording whose 5 ms half frames are combined in each search (s).
+    #[arg(long, default_value_t = 0.2, value_name = "S")]
+    pub search_time: f64,
+    /// False-alarm probability of each search (sets the PSS, SSS and CRS thresholds).
+    #[arg(long, default_value_t = 1e-3, value_name = "P")]
+    pub false_alarm: f64,
     /// Write the pseudoranges to this file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
@@ -90,6 +100,9 @@ pub struct RxLteArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the cells as one JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
     /// Publishing over Zenoh.
     #[command(flatten)]
     pub publish: PublishArgs,
@@ -129,6 +142,9 @@ pub struct RxCdmaArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the BTS as one JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
     /// Publishing over Zenoh.
     #[command(flatten)]
     pub publish: PublishArgs,

@@ -154,6 +154,26 @@ fn record(
     Ok(())
 }
 
+/// One BTS of `rx cdma --json`.
+fn bts_json(pn: u16, b: &BtsSummary) -> serde_json::Value {
+    let position = b.spm.as_ref().and_then(|m| {
+        // BASE_LAT = BASE_LONG = 0: the BTS does not broadcast its position.
+        (m.base_lat_qas() != 0 || m.base_long_qas() != 0)
+            .then(|| (m.base_lat_deg(), m.base_long_deg()))
+    });
+    serde_json::json!({
+        "pn_offset": pn,
+        "cn0_db_hz": b.cn0_db_hz,
+        "doppler_hz": b.doppler_hz,
+        "sid": b.sync.as_ref().map(|m| m.sid),
+        "nid": b.sync.as_ref().map(|m| m.nid),
+        "base_id": b.spm.as_ref().map(|m| m.base_id()),
+        "base_lat_deg": position.map(|p| p.0),
+        "base_long_deg": position.map(|p| p.1),
+        "pseudoranges": b.pseudoranges,
+    })
+}
+
 fn table(bts: &BTreeMap<u16, BtsSummary>) -> String {
     let mut t = Table::new(&[
         ("PN", Align::Right),
@@ -311,6 +331,18 @@ pub fn run(args: &RxCdmaArgs) -> Result<()> {
         None => None,
     };
     let secs = rec.samples as f64 / d.sample_rate_hz;
+    if args.json {
+        let doc = serde_json::json!({
+            "input": rec.data.display().to_string(),
+            "samples": rec.samples,
+            "sample_rate_hz": d.sample_rate_hz,
+            "format": d.format.to_string(),
+            "code_periods": rx.blocks_processed(),
+            "bts": bts.iter().map(|(pn, b)| bts_json(*pn, b)).collect::<Vec<_>>(),
+            "published": published,
+        });
+        return print_stdout(&format!("{doc:#}\n"));
+    }
     let mut text = format!(
         "{}: {} samples ({secs:.2} s at {:.4} MHz, {}), {} code periods, {} BTS\n",
         rec.data.display(),

@@ -14,7 +14,9 @@ use cellnav_lte::frame::DuplexMode;
 use cellnav_lte::mib::PhichDuration;
 use cellnav_lte::ofdm::CyclicPrefix;
 use cellnav_lte::pseudorange::SPEED_OF_LIGHT_M_S;
-use cellnav_lte::receiver::{LteReceiver, PseudorangeEpoch, ReceiverConfig, ReceiverEvent};
+use cellnav_lte::receiver::{
+    CellStatus, LteReceiver, PseudorangeEpoch, ReceiverConfig, ReceiverEvent,
+};
 use cellnav_lte::tracking::T_SUB_S;
 use cellnav_proto::ids::System;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -124,6 +126,16 @@ fn record(
                 time_s,
                 reason,
             } => eprintln!("cellnav: note: PCI {cell_id} lost at {time_s:.3} s: {reason}"),
+            ReceiverEvent::Unconfirmed { cell, confirmation } => eprintln!(
+                "cellnav: note: PCI {} seen in its PSS/SSS (SSS {:.3} > {:.3} over {} half \
+                 frames) but not confirmed (no MIB; CRS coherence {:.3} <= {:.3}): not reported",
+                cell.cell_id,
+                cell.sss_metric,
+                cell.sss_threshold,
+                cell.half_frames,
+                confirmation.crs_coherence,
+                confirmation.crs_threshold
+            ),
             ReceiverEvent::CellFound(_)
             | ReceiverEvent::Mib { .. }
             | ReceiverEvent::SystemInformation { .. } => {}
@@ -146,6 +158,8 @@ fn table(rx: &LteReceiver, counts: &BTreeMap<u16, usize>) -> String {
         ("SFN", Align::Right),
         ("pseudoranges", Align::Right),
         ("CRS-rejected", Align::Right),
+        ("confirmed", Align::Left),
+        ("clock(ppm)", Align::Right),
         ("state", Align::Left),
     ]);
     let dash = || "-".to_owned();
@@ -191,10 +205,53 @@ fn table(rx: &LteReceiver, counts: &BTreeMap<u16, usize>) -> String {
                 .unwrap_or(0)
                 .to_string(),
             c.crs_rejected.to_string(),
+            c.confirmation.label().to_owned(),
+            format!("{:.2}", c.cell.sampling_offset_ppm),
             if c.tracking { "tracking" } else { "lost" }.to_owned(),
         ]);
     }
     t.render()
+}
+
+/// One cell of `rx lte --json`.
+fn cell_json(c: &CellStatus, counts: &BTreeMap<u16, usize>, rate_hz: f64) -> serde_json::Value {
+    let m = c.mib.as_ref();
+    let si = c.system_information.as_ref();
+    serde_json::json!({
+        "pci": c.cell.cell_id,
+        "duplex": match c.cell.duplex { DuplexMode::Fdd => "FDD", DuplexMode::Tdd => "TDD" },
+        "cp": match c.cell.cp { CyclicPrefix::Normal => "normal", CyclicPrefix::Extended => "extended" },
+        "ports": m.map(|m| m.n_ports).or_else(|| c.crs.as_ref().map(|r| r.n_ports).filter(|&n| n > 0)),
+        "ports_from": if m.is_some() { Some("MIB") } else if c.crs.is_some() { Some("CRS") } else { None },
+        "n_rb": m.map(|m| m.mib.bandwidth.n_rb()).or_else(|| c.crs.as_ref().and_then(|r| r.n_rb)),
+        "mib": m.map(|m| serde_json::json!({
+            "n_rb": m.mib.bandwidth.n_rb(),
+            "phich_duration": match m.mib.phich_duration {
+                PhichDuration::Normal => "normal",
+                PhichDuration::Extended => "extended",
+            },
+            "phich_ng": m.mib.phich_resource.ng(),
+            "sfn": m.sfn,
+            "n_ports": m.n_ports,
+        })),
+        "carrier_offset_hz": c.doppler_hz,
+        "acquisition_offset_hz": c.cell.cfo_hz,
+        "sampling_offset_ppm": c.cell.sampling_offset_ppm,
+        "cn0_db_hz": c.cn0_db_hz,
+        "confirmed_by": c.confirmation.label(),
+        "crs_coherence": c.confirmation.crs_coherence,
+        "crs_threshold": c.confirmation.crs_threshold,
+        "sss_metric": c.cell.sss_metric,
+        "sss_threshold": c.cell.sss_threshold,
+        "half_frames": c.cell.half_frames,
+        "first_frame_s": c.cell.frame_start as f64 / rate_hz,
+        "pseudoranges": counts.get(&c.cell.cell_id).copied().unwrap_or(0),
+        "crs_rejected": c.crs_rejected,
+        "state": if c.tracking { "tracking" } else { "lost" },
+        "plmns": si.map(|s| s.plmns()),
+        "tac": si.map(|s| s.sib1.tac),
+        "cell_identity": si.map(|s| s.sib1.cell_identity),
+    })
 }
 
 /// One line per cell whose SIB1 decoded: PLMN, TAC, cell identity, SIB4 neighbours.
@@ -263,6 +320,12 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
     cfg.tracking.dll_bandwidth_hz = args.dll_bandwidth;
     cfg.tracking.carrier_hz = (d.center_frequency_hz > 0.0).then_some(d.center_frequency_hz);
     cfg.neighbour_pcis = args.neighbours.clone();
+    // A scanner's search: every half frame of the first `search_time` combined, every cell on
+    // the carrier, each confirmed by its MIB or CRS.
+    cfg.scan = true;
+    cfg.search.max_cfo_hz = args.max_cfo;
+    cfg.search.max_search_s = args.search_time;
+    cfg.search.p_false_alarm = args.false_alarm;
     let mut rx = LteReceiver::new(cfg).context("receiver settings")?;
     if rx.processing_rate_hz() != d.sample_rate_hz {
         eprintln!(
@@ -322,6 +385,23 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
     };
     let secs = rec.samples as f64 / d.sample_rate_hz;
     let cells = rx.cells();
+    if args.json {
+        let doc = serde_json::json!({
+            "input": rec.data.display().to_string(),
+            "samples": rec.samples,
+            "sample_rate_hz": d.sample_rate_hz,
+            "center_frequency_hz": d.center_frequency_hz,
+            "format": d.format.to_string(),
+            "cells": cells.iter().map(|c| cell_json(c, &counts, rx.processing_rate_hz())).collect::<Vec<_>>(),
+            "search_error": if cells.is_empty() {
+                rx.last_search_error().map(|e| e.to_string())
+            } else {
+                None
+            },
+            "published": published,
+        });
+        return print_stdout(&format!("{doc:#}\n"));
+    }
     let mut text = format!(
         "{}: {} samples ({:.2} ms at {:.4} Msps, {}), {} cell(s)\n",
         rec.data.display(),

@@ -45,8 +45,18 @@ pub struct CellSearchConfig {
     /// PSS peaks examined with the SSS (default 6: the true peak, its Zadoff-Chu
     /// delay-Doppler aliases one subcarrier away, and the other roots).
     pub candidates: usize,
-    /// Longest stretch searched for the PSS, in seconds (default 20 ms, two frames).
+    /// Longest stretch searched for the PSS, in seconds (default 20 ms, two frames; the
+    /// receiver's [`crate::scan`] combines every half frame of it).
     pub max_search_s: f64,
+    /// False-alarm probability per search of [`crate::scan`] (default 1e-3), from which its
+    /// PSS and SSS thresholds follow.
+    pub p_false_alarm: f64,
+    /// Most cells one [`crate::scan`] reports (default 8).
+    pub max_cells: usize,
+    /// Once a cell is found, further cells are searched for within this distance of its
+    /// carrier offset (Hz, default 5 kHz: eNodeBs hold their carrier within 0.05 ppm,
+    /// TS 36.104 §6.5.1, 130 Hz at 2.6 GHz; a vehicle's Doppler adds a few hundred hertz).
+    pub neighbour_cfo_hz: f64,
 }
 
 impl Default for CellSearchConfig {
@@ -58,6 +68,9 @@ impl Default for CellSearchConfig {
             sss_threshold: 0.5,
             candidates: 6,
             max_search_s: 20e-3,
+            p_false_alarm: 1e-3,
+            max_cells: 8,
+            neighbour_cfo_hz: 5e3,
         }
     }
 }
@@ -86,8 +99,16 @@ pub struct CellSearchResult {
     pub cfo_hz: f64,
     /// Normalised PSS correlation of the peak (0..=1).
     pub pss_metric: f64,
-    /// Normalised SSS correlation of the best sequence (0..=1).
+    /// Normalised SSS correlation of the best sequence (0..=1; from [`crate::scan`], its
+    /// mean over the half frames searched).
     pub sss_metric: f64,
+    /// The threshold `sss_metric` had to exceed.
+    pub sss_threshold: f64,
+    /// 5 ms half frames whose PSS/SSS pairs were combined (1 for a single-window search).
+    pub half_frames: usize,
+    /// Sampling-clock offset (ppm) that goes with `cfo_hz` when one crystal drives the
+    /// receiver's oscillator and sampling clock (`-cfo / f_c`; 0 without a carrier frequency).
+    pub sampling_offset_ppm: f64,
 }
 
 /// SSS hypothesis test around a PSS at `lag` of the CFO-corrected 1.92 Msps signal `y`.
@@ -299,33 +320,7 @@ fn search_restricted(
     let coarse = f1 + resid;
     let y = mix(&x, -coarse, ACQ_RATE_HZ);
     let cfo_hz = coarse + pss_pair_cfo(&y, peak.lag, peak.n_id_2, &ofdm).unwrap_or(0.0);
-    // Timing refinement at the input rate: +-ratio samples around the decimated lag.
-    let pss_sample = if ratio == 1 {
-        peak.lag
-    } else {
-        let t = pss_time_domain(peak.n_id_2, fft_size)?;
-        let centre = peak.lag * ratio;
-        let lo = centre.saturating_sub(ratio);
-        let hi = (centre + ratio).min(samples.len().saturating_sub(fft_size));
-        let seg_end = (hi + fft_size).min(samples.len());
-        let seg = mix(&samples[lo..seg_end], -cfo_hz, fs);
-        let mut best = (0.0f32, centre);
-        for m in lo..=hi.max(lo) {
-            let i = m - lo;
-            if i + fft_size > seg.len() {
-                break;
-            }
-            let c: Complex32 = seg[i..i + fft_size]
-                .iter()
-                .zip(&t)
-                .map(|(a, b)| a * b.conj())
-                .sum();
-            if c.norm() > best.0 {
-                best = (c.norm(), m);
-            }
-        }
-        best.1
-    };
+    let pss_sample = refine_pss_sample(samples, fft_size, peak.lag * ratio, peak.n_id_2, cfo_hz)?;
     let full_timing = FrameTiming::new(fft_size, hit.cp)?;
     Ok(CellSearchResult {
         cell_id: 3 * hit.n_id_1 + peak.n_id_2 as u16,
@@ -339,7 +334,50 @@ fn search_restricted(
         cfo_hz,
         pss_metric: peak.metric,
         sss_metric: hit.metric,
+        sss_threshold,
+        half_frames: 1,
+        sampling_offset_ppm: 0.0,
     })
+}
+
+/// The input-rate sample (within `+-ratio` of `centre`, `ratio = fft_size / 128`) where the
+/// PSS of root `n_id_2`, offset `cfo_hz` removed, correlates best.
+pub(crate) fn refine_pss_sample(
+    samples: &[Complex32],
+    fft_size: usize,
+    centre: usize,
+    n_id_2: u8,
+    cfo_hz: f64,
+) -> Result<usize, LteError> {
+    let ratio = fft_size / ACQ_FFT;
+    if ratio == 1 {
+        return Ok(centre);
+    }
+    let fs = fft_size as f64 * SUBCARRIER_SPACING_HZ;
+    let t = pss_time_domain(n_id_2, fft_size)?;
+    let lo = centre.saturating_sub(ratio);
+    let hi = (centre + ratio).min(samples.len().saturating_sub(fft_size));
+    let seg_end = (hi + fft_size).min(samples.len());
+    if lo >= seg_end {
+        return Ok(centre);
+    }
+    let seg = mix(&samples[lo..seg_end], -cfo_hz, fs);
+    let mut best = (0.0f32, centre);
+    for m in lo..=hi.max(lo) {
+        let i = m - lo;
+        if i + fft_size > seg.len() {
+            break;
+        }
+        let c: Complex32 = seg[i..i + fft_size]
+            .iter()
+            .zip(&t)
+            .map(|(a, b)| a * b.conj())
+            .sum();
+        if c.norm() > best.0 {
+            best = (c.norm(), m);
+        }
+    }
+    Ok(best.1)
 }
 
 /// Removes the CFO found by [`search_cell`] and decodes the MIB of the first complete

@@ -207,6 +207,9 @@ mod tests {
             cfo_hz,
             pss_metric: 1.0,
             sss_metric: 1.0,
+            sss_threshold: 0.5,
+            half_frames: 1,
+            sampling_offset_ppm: 0.0,
         }
     }
 

@@ -118,12 +118,16 @@ pub(crate) fn track(
         ch.epochs += 1;
         ch.status.lock_time_s = ch.epochs as f64 * T_SUB_S;
         ch.status.doppler_hz = epoch.doppler_hz;
+        // No estimate while the prompt is not above the interference-plus-noise (the cell
+        // is then counted towards its loss, and gives no pseudorange: a floor value would
+        // read as a measurement).
         let cn0 = ch
             .tracker
             .powers()
-            .map_or(0.0, |(p, n)| cn0_db_hz(p, n, T_SUB_S));
-        ch.status.cn0_db_hz = Some(cn0);
-        ch.low_epochs = if cn0 < cfg.loss_cn0_db_hz {
+            .filter(|&(p, n)| n > 0.0 && p > n)
+            .map(|(p, n)| cn0_db_hz(p, n, T_SUB_S));
+        ch.status.cn0_db_hz = cn0;
+        ch.low_epochs = if cn0.is_none_or(|v| v < cfg.loss_cn0_db_hz) {
             ch.low_epochs + 1
         } else {
             0
@@ -143,6 +147,9 @@ pub(crate) fn track(
         if !(ch.epochs - 1).is_multiple_of(every) {
             continue;
         }
+        let Some(cn0) = cn0 else {
+            continue;
+        };
         let sigma_s = tracking_sigma_s(
             cfg.tracking.discriminator,
             cn0,

@@ -7,7 +7,7 @@
 use crate::channel_estimate::{GridSymbol, estimate_channels};
 use crate::crs::crs_elements;
 use crate::error::LteError;
-use crate::frame::SymbolIndex;
+use crate::frame::{DuplexMode, SymbolIndex};
 use crate::ofdm::{Bandwidth, CyclicPrefix, Ofdm};
 use num_complex::Complex32;
 
@@ -152,5 +152,118 @@ pub fn detect_from_crs(
         n_ports,
         n_rb,
         edge_coherence: edge,
+    })
+}
+
+/// Evidence that a cell found by its sync signals is there: the coherence of its port-0 CRS
+/// over the downlink subframes of a stretch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CrsPresence {
+    /// `|sum H_k H_{k+1}*| / sum (|H_k|^2 + |H_{k+1}|^2) / 2` over neighbouring pilots (6
+    /// subcarriers apart) of every port-0 CRS symbol used.
+    pub coherence: f64,
+    /// Pilot pairs summed.
+    pub pairs: usize,
+    /// Pilot pairs of one frame: the independent terms of the sum when a signal repeats
+    /// every frame (see `threshold`).
+    pub pairs_per_frame: usize,
+    /// Threshold for the false-alarm probability asked. Noise on the pilots gives a
+    /// normalised sum about complex Gaussian with `E|m|^2 = 1 / pairs`; but what repeats every
+    /// 10 ms (other cells' CRS, PSS, SSS, whose sequences are the same in the same slot of
+    /// every frame, like ours) adds up over the frames as coherently as our own pilots, so
+    /// the sum has only `pairs_per_frame` independent terms: `P(m > t) = exp(-n t^2)` with
+    /// `n = pairs_per_frame` (a phantom of the shared captures reached 0.1 where the
+    /// `pairs` bound allowed 0.063).
+    pub threshold: f64,
+}
+
+impl CrsPresence {
+    /// Whether the CRS confirm the cell.
+    pub fn confirmed(&self) -> bool {
+        self.pairs > 0 && self.coherence > self.threshold
+    }
+}
+
+/// The slots and symbols with port-0 CRS that are downlink in every configuration: all of
+/// them in FDD; in TDD subframes 0 and 5 and the first symbol of the DwPTS of subframes 1 and
+/// 6 (TS 36.211 Tables 4.2-1, 4.2-2: the DwPTS has at least 3 symbols).
+fn downlink_crs_symbols(duplex: DuplexMode, cp: CyclicPrefix) -> Vec<SymbolIndex> {
+    let n_symb = cp.symbols_per_slot();
+    let mut out = Vec::new();
+    for slot in 0..20 {
+        let ls: &[usize] = match duplex {
+            DuplexMode::Fdd => &[0, n_symb - 3],
+            DuplexMode::Tdd => match slot {
+                0 | 1 | 10 | 11 => &[0, n_symb - 3],
+                2 | 12 => &[0],
+                _ => &[],
+            },
+        };
+        out.extend(ls.iter().map(|&l| SymbolIndex { slot, l }));
+    }
+    out
+}
+
+/// [`CrsPresence`] of `cell_id` in `samples` (at `fft_size * 15 kHz`, carrier offset already
+/// removed) from the frame starting at `frame_start` on, frames `10 ms (1 + drift)` apart
+/// (the receiver's sampling-rate error, see [`crate::scan::sampling_offset`]). Only the
+/// always-downlink CRS symbols of the duplex mode are read, on the central 6 RB (the same
+/// pilots for every bandwidth, §6.10.1.2).
+#[allow(clippy::too_many_arguments)]
+pub fn crs_presence(
+    samples: &[Complex32],
+    frame_start: i64,
+    drift: f64,
+    fft_size: usize,
+    cell_id: u16,
+    duplex: DuplexMode,
+    cp: CyclicPrefix,
+    p_false_alarm: f64,
+) -> Result<CrsPresence, LteError> {
+    let ofdm = Ofdm::new(fft_size, 6, cp)?;
+    let backoff = (ofdm.cp_len(1) / 4) as i64;
+    let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
+    let symbols = downlink_crs_symbols(duplex, cp);
+    let (mut cross, mut power, mut pairs) = (Complex32::new(0.0, 0.0), 0.0f64, 0usize);
+    let mut per_frame = 0usize;
+    let frames = (samples.len() as f64 / frame).ceil() as i64 + 1;
+    for m in -1..frames {
+        let f0 = frame_start as f64 + m as f64 * frame;
+        let mut this_frame = 0usize;
+        for s in &symbols {
+            let start = (f0 + (s.slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(s.l)) as f64)
+                .round() as i64
+                - backoff;
+            if start < 0 || start as usize + fft_size > samples.len() {
+                continue;
+            }
+            let st = start as usize;
+            let y = ofdm.demodulate_symbol(&samples[st..st + fft_size])?;
+            let el = crs_elements(0, s.slot, s.l, cell_id, 6, cp)?;
+            let est: Vec<Complex32> = el.iter().map(|e| y[e.k] * e.value.conj()).collect();
+            for w in est.windows(2) {
+                cross += w[0] * w[1].conj();
+                power += 0.5 * (w[0].norm_sqr() + w[1].norm_sqr()) as f64;
+                pairs += 1;
+                this_frame += 1;
+            }
+        }
+        per_frame = per_frame.max(this_frame);
+    }
+    let coherence = if power > 0.0 {
+        cross.norm() as f64 / power
+    } else {
+        0.0
+    };
+    let threshold = if per_frame > 0 {
+        ((1.0 / p_false_alarm.clamp(1e-300, 1.0)).ln() / per_frame as f64).sqrt()
+    } else {
+        f64::INFINITY
+    };
+    Ok(CrsPresence {
+        coherence,
+        pairs,
+        pairs_per_frame: per_frame,
+        threshold,
     })
 }

@@ -116,6 +116,7 @@ pub mod pss;
 pub mod pss_search;
 pub mod rate_match;
 pub mod receiver;
+pub mod scan;
 pub mod si_broadcast;
 pub mod si_receiver;
 pub mod sss;

@@ -50,17 +50,18 @@
 //! assert!((first.code_start_s * 1.92e6 - 700.0).abs() < 0.1);
 //! ```
 
-use crate::cell_search::{CellSearchConfig, CellSearchResult, decode_mib, search_known_cell};
+use crate::cell_search::{CellSearchConfig, CellSearchResult, decode_mib};
 use crate::cfo::mix;
 use crate::cfo_alias::cfo_alias;
 use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
-use crate::crs_detect::{CrsReport, detect_from_crs};
+use crate::crs_detect::{CrsReport, crs_presence, detect_from_crs};
 use crate::error::{LteError, invalid};
 use crate::frame::{FrameTiming, pss_symbols};
 use crate::known_sss::refine_frame_start_by_sss;
 use crate::numerology::{Bandwidth, SUBCARRIER_SPACING_HZ};
 use crate::pbch_rx::MibDecode;
+use crate::scan::{ScanContext, ScanOutcome, scan_cells};
 use crate::si_receiver::{SiState, SystemInfo, decode_si};
 use crate::sync_cancel::{SyncCanceller, SyncInterferer};
 use crate::tracking::{SssTracker, T_SUB_S, TrackingConfig};
@@ -79,6 +80,12 @@ pub struct ReceiverConfig {
     pub pseudorange_rate_hz: f64,
     /// Cell search settings.
     pub search: CellSearchConfig,
+    /// Search with [`crate::scan`] (every half frame of `search.max_search_s` combined, every
+    /// cell on the carrier, sampling offset from the carrier offset, each cell confirmed by its
+    /// MIB CRC or its CRS before it is reported) instead of the single-window search of
+    /// [`crate::cell_search`] (default false; `cellnav rx lte` turns it on, with 200 ms and
+    /// +-200 kHz, for real captures).
+    pub scan: bool,
     /// Loop settings.
     pub tracking: TrackingConfig,
     /// Whether to add the CRS first-peak timing to the pseudoranges (default true).
@@ -115,6 +122,7 @@ impl ReceiverConfig {
             neighbour_pcis: Vec::new(),
             pseudorange_rate_hz: 10.0,
             search: CellSearchConfig::default(),
+            scan: false,
             tracking: TrackingConfig::default(),
             crs_timing: true,
             crs_smoothing_s: 1.0,
@@ -137,6 +145,8 @@ pub struct CellStatus {
     /// Port count and bandwidth from the CRS alone (`crs_detect`), when the MIB did not
     /// decode (e.g. a recording without slot 1).
     pub crs: Option<CrsReport>,
+    /// What confirmed the cell beyond its PSS/SSS.
+    pub confirmation: Confirmation,
     /// Latest C/N0, dB-Hz (after the first tracking epoch).
     pub cn0_db_hz: Option<f64>,
     /// Latest Doppler (carrier offset) estimate, Hz.
@@ -150,6 +160,44 @@ pub struct CellStatus {
     /// CRS corrections rejected since the cell was found: first peaks beyond the 2 us the
     /// smoothing takes (interference or noise, not the channel).
     pub crs_rejected: usize,
+}
+
+/// What confirmed a cell found by its synchronisation signals: its MIB CRC (where its PBCH is
+/// in the band received: always, it is on the central 6 RB) and the coherence of its CRS over
+/// the search stretch ([`crate::crs_detect::crs_presence`]). A cell is reported only when one
+/// of them holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Confirmation {
+    /// The MIB decoded with a good CRC (masked for the port count found).
+    pub mib_crc: bool,
+    /// Port-0 CRS coherence over the stretch.
+    pub crs_coherence: f64,
+    /// Its threshold for the search's false-alarm probability.
+    pub crs_threshold: f64,
+    /// CRS pilot pairs it was computed over.
+    pub crs_pairs: usize,
+}
+
+impl Confirmation {
+    /// Whether the CRS confirm the cell.
+    pub fn crs(&self) -> bool {
+        self.crs_pairs > 0 && self.crs_coherence > self.crs_threshold
+    }
+
+    /// Whether anything beyond the sync signals confirms the cell.
+    pub fn confirmed(&self) -> bool {
+        self.mib_crc || self.crs()
+    }
+
+    /// `"MIB+CRS"`, `"MIB"`, `"CRS"` or `"none"`.
+    pub fn label(&self) -> &'static str {
+        match (self.mib_crc, self.crs()) {
+            (true, true) => "MIB+CRS",
+            (true, false) => "MIB",
+            (false, true) => "CRS",
+            (false, false) => "none",
+        }
+    }
 }
 
 /// One pseudorange measurement.
@@ -184,8 +232,16 @@ pub struct PseudorangeEpoch {
 /// Receiver output.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ReceiverEvent {
-    /// A new cell was acquired.
+    /// A new cell was acquired (and confirmed).
     CellFound(CellSearchResult),
+    /// The sync signals showed a cell that neither its MIB nor its CRS confirmed: not
+    /// tracked, not reported as a cell.
+    Unconfirmed {
+        /// What the scan found.
+        cell: CellSearchResult,
+        /// The evidence it lacked.
+        confirmation: Confirmation,
+    },
     /// Its MIB decoded.
     Mib {
         /// Physical cell identity.
@@ -232,6 +288,22 @@ pub struct LteReceiver {
     si_neighbours: Vec<u16>,
     /// A search is due as soon as the buffer allows (new SIB4 neighbours).
     search_now: bool,
+}
+
+/// The single-window search of [`crate::cell_search`] for a stretch too short to scan.
+fn single_window(
+    x: &[Complex32],
+    fft_size: usize,
+    cfg: &CellSearchConfig,
+    only: Option<&[u16]>,
+) -> Result<Vec<CellSearchResult>, LteError> {
+    match only {
+        None => Ok(vec![crate::cell_search::search_cell(x, fft_size, cfg)?]),
+        Some(ids) => Ok(ids
+            .iter()
+            .filter_map(|&p| crate::cell_search::search_known_cell(x, fft_size, cfg, p, &[]).ok())
+            .collect()),
+    }
 }
 
 /// Samples looked at per search: two frames for the PSS/SSS plus one for a whole subframe 0.
@@ -384,7 +456,7 @@ impl LteReceiver {
 
     fn step(&mut self, last: bool) -> Result<Vec<ReceiverEvent>, LteError> {
         let mut events = Vec::new();
-        let search_len = SEARCH_FRAMES * self.frame_len();
+        let search_len = self.search_len();
         let end = self.base + self.buf.len();
         let full = self.buf.len() >= search_len;
         let due = match self.last_search_end {
@@ -478,129 +550,290 @@ impl LteReceiver {
         })
     }
 
+    /// Samples one search looks at: the configured search stretch, at least two frames for
+    /// the PSS/SSS plus one for a whole subframe 0.
+    fn search_len(&self) -> usize {
+        ((self.cfg.search.max_search_s * self.rate_hz) as usize)
+            .max(SEARCH_FRAMES * self.frame_len())
+    }
+
     fn search(&mut self, events: &mut Vec<ReceiverEvent>) -> Result<(), LteError> {
-        let len = (SEARCH_FRAMES * self.frame_len()).min(self.buf.len());
+        let len = self.search_len().min(self.buf.len());
         let s0 = self.base + self.buf.len() - len;
-        // The stretch searched, without the sync symbols of the cells already tracked.
-        let cleaned;
-        let interferers = self.interferers().filter(|c| !c.is_empty());
-        let cleaned_stretch = interferers.is_some();
-        let x = match interferers {
-            None => &self.buf[self.buf.len() - len..],
+        // The stretch searched, without the sync symbols of the cells already tracked (the
+        // scan cancels them itself, at its own rate).
+        let interferers = self
+            .interferers()
+            .filter(|c| !c.is_empty() && !self.cfg.scan);
+        let x: Vec<Complex32> = match interferers {
+            None => self.buf[self.buf.len() - len..].to_vec(),
             Some(all) => {
                 let cells: Vec<SyncInterferer> = all.into_iter().map(|(_, c)| c).collect();
                 let mut copy = self.buf[self.buf.len() - len..].to_vec();
                 SyncCanceller::new(self.fft_size, &cells)?.cancel(&mut copy, s0)?;
-                cleaned = copy;
-                &cleaned[..]
+                copy
             }
         };
+        let x = &x[..];
+        // The tracked cells, timed from the stretch's start, are cancelled before the scan.
+        let t0 = s0 as f64 / self.rate_hz;
+        let tracked: Vec<SyncInterferer> = self
+            .interferers()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(_, mut c)| {
+                c.frame_start_s -= t0;
+                c
+            })
+            .collect();
+        let known_cfos: Vec<f64> = self
+            .channels
+            .iter()
+            .filter(|c| c.status.tracking)
+            .map(|c| c.tracker.doppler_hz())
+            .collect();
+        let missing = self.missing_neighbours();
+        let found = if self.cfg.scan {
+            self.scanned(x, &tracked, &known_cfos, &missing, events)
+        } else {
+            self.single_window_cells(x, s0, !tracked.is_empty(), &missing)
+        };
+        for (cell, by_identity) in found {
+            self.start_channel(x, cell, by_identity, s0, events)?;
+        }
+        Ok(())
+    }
+
+    /// The cells [`scan_cells`] finds in `x` (blindly, then the named ones not tracked),
+    /// the tracked cells `tracked` cancelled; the ones the CRS refused become
+    /// [`ReceiverEvent::Unconfirmed`].
+    fn scanned(
+        &mut self,
+        x: &[Complex32],
+        tracked: &[SyncInterferer],
+        known_cfos: &[f64],
+        missing: &[u16],
+        events: &mut Vec<ReceiverEvent>,
+    ) -> Vec<(CellSearchResult, bool)> {
+        // A blind scan (for cells nobody named), then one for the named cells not tracked
+        // (their identities known: fewer hypotheses, a lower threshold).
+        let mut targets: Vec<Option<&[u16]>> = vec![None];
+        if !missing.is_empty() {
+            targets.push(Some(missing));
+        }
+        let mut found: Vec<(CellSearchResult, bool)> = Vec::new();
+        for only in targets {
+            let ctx = ScanContext {
+                carrier_hz: self.cfg.tracking.carrier_hz,
+                only,
+                known_cfos_hz: known_cfos,
+            };
+            let scanned = match scan_cells(x, self.fft_size, &self.cfg.search, &ctx, tracked) {
+                // Shorter than a half frame and a symbol (a 5 ms recording): one window.
+                Err(LteError::NotEnoughSamples { .. }) => {
+                    single_window(x, self.fft_size, &self.cfg.search, only).map(|cells| {
+                        ScanOutcome {
+                            cells,
+                            rejected: Vec::new(),
+                        }
+                    })
+                }
+                other => other,
+            };
+            match scanned {
+                Ok(outcome) => {
+                    for (cell, p) in outcome.rejected {
+                        events.push(ReceiverEvent::Unconfirmed {
+                            cell,
+                            confirmation: Confirmation {
+                                mib_crc: false,
+                                crs_coherence: p.coherence,
+                                crs_threshold: p.threshold,
+                                crs_pairs: p.pairs,
+                            },
+                        });
+                    }
+                    for c in outcome.cells {
+                        if !self.is_tracked(c.cell_id)
+                            && !found.iter().any(|(f, _)| f.cell_id == c.cell_id)
+                        {
+                            found.push((c, true));
+                        }
+                    }
+                }
+                Err(e) => self.last_search_error = Some(e),
+            }
+        }
+        found
+    }
+
+    /// The single-window search of [`crate::cell_search`]: the strongest cell when none is
+    /// tracked, then each named cell not tracked by identity, with the PSS lags of the cells
+    /// tracked kept out when their sync symbols are still in `x` (`cleaned` false).
+    fn single_window_cells(
+        &mut self,
+        x: &[Complex32],
+        s0: usize,
+        cleaned: bool,
+        missing: &[u16],
+    ) -> Vec<(CellSearchResult, bool)> {
         let half = self.frame_len() / 2;
+        let known: Vec<usize> = self
+            .channels
+            .iter()
+            .filter(|c| !cleaned && c.status.tracking)
+            .map(|c| {
+                let f = (c.tracker.frame_start_s() * self.rate_hz).round() as i64;
+                let pss = FrameTiming::new(self.fft_size, c.status.cell.cp)
+                    .map(|t| t.useful_start(pss_symbols(c.status.cell.duplex, c.status.cell.cp)[0]))
+                    .unwrap_or(0) as i64;
+                (f + pss - s0 as i64).rem_euclid(half as i64) as usize
+            })
+            .collect();
         let mut targets: Vec<Option<u16>> = Vec::new();
         if self.none_tracked() {
             targets.push(None);
         }
-        targets.extend(self.missing_neighbours().into_iter().map(Some));
+        targets.extend(missing.iter().copied().map(Some));
+        let mut found = Vec::new();
         for target in targets {
-            // PSS positions of the cells already tracked, relative to this stretch.
-            // PSS lags of tracked cells are kept out of the search only when their PSS is
-            // still in the stretch (cancellation off): a same-root neighbour within a few
-            // samples of one is then masked, otherwise found.
-            let known: Vec<usize> = self
-                .channels
-                .iter()
-                .filter(|c| !cleaned_stretch && c.status.tracking)
-                .map(|c| {
-                    let f = (c.tracker.frame_start_s() * self.rate_hz).round() as i64;
-                    let pss = FrameTiming::new(self.fft_size, c.status.cell.cp)
-                        .map(|t| {
-                            t.useful_start(pss_symbols(c.status.cell.duplex, c.status.cell.cp)[0])
-                        })
-                        .unwrap_or(0) as i64;
-                    (f + pss - s0 as i64).rem_euclid(half as i64) as usize
-                })
-                .collect();
-            let found = match target {
+            let r = match target {
                 None => crate::cell_search::search_cell(x, self.fft_size, &self.cfg.search),
-                Some(p) => search_known_cell(x, self.fft_size, &self.cfg.search, p, &known),
+                Some(p) => crate::cell_search::search_known_cell(
+                    x,
+                    self.fft_size,
+                    &self.cfg.search,
+                    p,
+                    &known,
+                ),
             };
-            let cell = match found {
-                Ok(c) if !self.is_tracked(c.cell_id) => c,
-                Ok(_) => continue,
-                Err(e) => {
-                    self.last_search_error = Some(e);
-                    continue;
+            match r {
+                Ok(c)
+                    if !self.is_tracked(c.cell_id)
+                        && !found
+                            .iter()
+                            .any(|(f, _): &(CellSearchResult, bool)| f.cell_id == c.cell_id) =>
+                {
+                    found.push((c, target.is_some()));
                 }
-            };
-            // A cell found by identity: its frame start from its own SSS, not the PSS lag
-            // (which a same-root cell can lend it).
-            let mut cell = cell;
-            if target.is_some() {
-                cell.frame_start = refine_frame_start_by_sss(x, self.fft_size, &cell)?;
+                Ok(_) => {}
+                Err(e) => self.last_search_error = Some(e),
             }
-            // The n x 100 Hz alias of its offset from its CRS (another cell's CP can bias the
-            // acquisition's choice by hundreds of Hz; the loops cannot see it).
-            if let Some(a) = cfo_alias(x, self.fft_size, &cell)? {
-                cell.cfo_hz += a.shift_hz;
+        }
+        found
+    }
+
+    /// Confirms a cell the scan found in the stretch from stream sample `s0` (its MIB CRC,
+    /// else its CRS) and starts its channel; an unconfirmed one is noted and dropped.
+    fn start_channel(
+        &mut self,
+        x: &[Complex32],
+        cell: CellSearchResult,
+        refine_timing: bool,
+        s0: usize,
+        events: &mut Vec<ReceiverEvent>,
+    ) -> Result<(), LteError> {
+        let mut cell = cell;
+        // A cell found by identity or by the scan: its frame start from its own SSS, not the
+        // PSS lag (which a same-root cell can lend it), over the first three frames (a
+        // sampling offset moves later ones).
+        if refine_timing {
+            let head = &x[..x.len().min(SEARCH_FRAMES * self.frame_len())];
+            cell.frame_start = refine_frame_start_by_sss(head, self.fft_size, &cell)?;
+        }
+        // The n x 100 Hz alias of its offset from its CRS (another cell's CP can bias the
+        // acquisition's choice by hundreds of Hz; the loops cannot see it).
+        if let Some(a) = cfo_alias(x, self.fft_size, &cell)? {
+            cell.cfo_hz += a.shift_hz;
+        }
+        let mib = decode_mib(x, self.fft_size, &cell).ok();
+        let y = mix(x, -cell.cfo_hz, self.rate_hz);
+        let presence = crs_presence(
+            &y,
+            cell.frame_start,
+            cell.sampling_offset_ppm * 1e-6,
+            self.fft_size,
+            cell.cell_id,
+            cell.duplex,
+            cell.cp,
+            self.cfg.search.p_false_alarm,
+        )?;
+        let confirmation = Confirmation {
+            mib_crc: mib.is_some(),
+            crs_coherence: presence.coherence,
+            crs_threshold: presence.threshold,
+            crs_pairs: presence.pairs,
+        };
+        // The single-window search (the library default) keeps every cell it finds, as it
+        // always has; the scan reports only confirmed ones.
+        if self.cfg.scan && !confirmation.confirmed() {
+            self.last_search_error = Some(LteError::NoCellDetected {
+                signal: "CRS (confirming a cell found by its PSS/SSS)",
+                metric: presence.coherence,
+                threshold: presence.threshold,
+            });
+            events.push(ReceiverEvent::Unconfirmed {
+                cell: cell.clone(),
+                confirmation,
+            });
+            return Ok(());
+        }
+        let crs = match mib {
+            Some(_) => None,
+            None => {
+                detect_from_crs(&y, cell.frame_start, self.fft_size, cell.cell_id, cell.cp).ok()
             }
-            let mib = decode_mib(x, self.fft_size, &cell).ok();
-            let crs = match mib {
-                Some(_) => None,
-                None => {
-                    let y = mix(x, -cell.cfo_hz, self.rate_hz);
-                    detect_from_crs(&y, cell.frame_start, self.fft_size, cell.cell_id, cell.cp).ok()
-                }
-            };
-            let mut abs = cell.clone();
-            abs.pss_sample += s0;
-            abs.frame_start += s0 as i64;
-            let fft_rb = Bandwidth::ALL
-                .iter()
-                .find(|b| b.fft_size() == self.fft_size)
-                .map_or(6, |b| b.n_rb());
-            let n_rb = mib
-                .as_ref()
-                .map_or(6, |m| m.mib.bandwidth.n_rb())
-                .min(fft_rb);
-            let tracker = SssTracker::new(&abs, self.fft_size, self.cfg.tracking.clone())?;
-            events.push(ReceiverEvent::CellFound(abs.clone()));
-            if let Some(d) = &mib {
-                events.push(ReceiverEvent::Mib {
-                    cell_id: abs.cell_id,
-                    decode: d.clone(),
-                });
-            }
-            // A lost cell found again takes its old channel's place (the first cell stays
-            // first, for its SI) and keeps its system information.
-            let lost = self
-                .channels
-                .iter()
-                .position(|c| c.status.cell.cell_id == abs.cell_id);
-            let system_information =
-                lost.and_then(|i| self.channels[i].status.system_information.clone());
-            let channel = Channel {
-                status: CellStatus {
-                    doppler_hz: abs.cfo_hz,
-                    cell: abs,
-                    mib,
-                    crs,
-                    cn0_db_hz: None,
-                    lock_time_s: 0.0,
-                    tracking: true,
-                    system_information,
-                    crs_rejected: 0,
-                },
-                tracker,
-                epochs: 0,
-                low_epochs: 0,
-                n_rb,
-                crs: CrsSmoother::default(),
-                last_output: None,
-            };
-            match lost {
-                Some(i) => self.channels[i] = channel,
-                None => self.channels.push(channel),
-            }
+        };
+        let mut abs = cell.clone();
+        abs.pss_sample += s0;
+        abs.frame_start += s0 as i64;
+        let fft_rb = Bandwidth::ALL
+            .iter()
+            .find(|b| b.fft_size() == self.fft_size)
+            .map_or(6, |b| b.n_rb());
+        let n_rb = mib
+            .as_ref()
+            .map_or(6, |m| m.mib.bandwidth.n_rb())
+            .min(fft_rb);
+        let tracker = SssTracker::new(&abs, self.fft_size, self.cfg.tracking.clone())?;
+        events.push(ReceiverEvent::CellFound(abs.clone()));
+        if let Some(d) = &mib {
+            events.push(ReceiverEvent::Mib {
+                cell_id: abs.cell_id,
+                decode: d.clone(),
+            });
+        }
+        // A lost cell found again takes its old channel's place (the first cell stays
+        // first, for its SI) and keeps its system information.
+        let lost = self
+            .channels
+            .iter()
+            .position(|c| c.status.cell.cell_id == abs.cell_id);
+        let system_information =
+            lost.and_then(|i| self.channels[i].status.system_information.clone());
+        let channel = Channel {
+            status: CellStatus {
+                doppler_hz: abs.cfo_hz,
+                cell: abs,
+                mib,
+                crs,
+                confirmation,
+                cn0_db_hz: None,
+                lock_time_s: 0.0,
+                tracking: true,
+                system_information,
+                crs_rejected: 0,
+            },
+            tracker,
+            epochs: 0,
+            low_epochs: 0,
+            n_rb,
+            crs: CrsSmoother::default(),
+            last_output: None,
+        };
+        match lost {
+            Some(i) => self.channels[i] = channel,
+            None => self.channels.push(channel),
         }
         Ok(())
     }

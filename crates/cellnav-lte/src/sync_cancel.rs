@@ -49,6 +49,10 @@ pub struct SyncInterferer {
     pub frame_start_s: f64,
     /// Its carrier offset (Hz).
     pub doppler_hz: f64,
+    /// Sampling-rate error of the receiver against this cell: its frames are
+    /// `10 ms (1 + drift)` of stream time apart (0 for an exact clock; `-f_D / f_c` when one
+    /// crystal makes the receiver's oscillator and sampling clock).
+    pub drift: f64,
 }
 
 impl SyncInterferer {
@@ -61,7 +65,14 @@ impl SyncInterferer {
             cp: cell.cp,
             frame_start_s,
             doppler_hz,
+            drift: 0.0,
         }
+    }
+
+    /// The same cell with its frames `10 ms (1 + drift)` apart.
+    pub fn with_drift(mut self, drift: f64) -> Self {
+        self.drift = drift;
+        self
     }
 }
 
@@ -138,6 +149,7 @@ impl SyncCanceller {
             .iter()
             .filter_map(|c| {
                 let f0 = c.cell.frame_start_s * fs;
+                let frame = frame * (1.0 + c.cell.drift);
                 c.symbols
                     .iter()
                     .map(|(off, cp, _)| {
@@ -247,6 +259,7 @@ impl SyncCanceller {
         let (lo, hi) = (start as f64, (start + len) as f64);
         for c in &self.cells {
             let f0 = c.cell.frame_start_s * fs;
+            let frame = frame * (1.0 + c.cell.drift);
             let first = ((lo - f0) / frame).floor() as i64 - 1;
             let last = ((hi - f0) / frame).ceil() as i64;
             for m in first..=last {
@@ -405,6 +418,7 @@ mod tests {
             cp: CyclicPrefix::Normal,
             frame_start_s: start as f64 / FS,
             doppler_hz: 0.0,
+            drift: 0.0,
         }
     }
 

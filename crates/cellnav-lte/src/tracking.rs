@@ -332,6 +332,7 @@ impl SssTracker {
             cp: self.cp,
             frame_start_s: self.frame_start_s,
             doppler_hz: self.doppler_hz,
+            drift: crate::scan::sampling_offset(self.doppler_hz, self.cfg.carrier_hz),
         }
     }
 

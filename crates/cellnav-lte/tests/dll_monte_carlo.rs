@@ -100,6 +100,9 @@ fn run(
         cfo_hz: 0.0,
         pss_metric: 1.0,
         sss_metric: 1.0,
+        sss_threshold: 0.5,
+        half_frames: 1,
+        sampling_offset_ppm: 0.0,
     };
     let mut tracker = SssTracker::new(&cell, N, cfg).unwrap();
     let rho = 1.0 - 4.0 * b_hz * T_SUB_S;

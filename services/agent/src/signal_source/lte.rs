@@ -170,6 +170,12 @@ fn log_event(e: &ReceiverEvent) {
         ReceiverEvent::Lost {
             cell_id, reason, ..
         } => tracing::warn!(pci = cell_id, reason = %reason, "lte cell lost"),
+        ReceiverEvent::Unconfirmed { cell, confirmation } => tracing::info!(
+            pci = cell.cell_id,
+            crs_coherence = confirmation.crs_coherence,
+            crs_threshold = confirmation.crs_threshold,
+            "lte cell seen in its sync signals, not confirmed by its MIB or CRS"
+        ),
         ReceiverEvent::Mib { .. } | ReceiverEvent::Pseudorange(_) => {}
     }
 }

@@ -1,0 +1,787 @@
+//! Multi-cell search over a whole stretch of samples, as a scanner searches a real capture
+//! (chapter Section 6.2.1's PSS/SSS acquisition, combined over many half frames).
+//!
+//! 1. **PSS, every half frame, non-coherently.** The PSS correlation of chapter eqs.
+//!    (20)-(21) is computed by overlap-save in blocks of 768 samples at 1.92 Msps, whose bins
+//!    are 2.5 kHz apart: a carrier-offset hypothesis is a rotation of the block's spectrum by
+//!    whole bins, one forward FFT serving every offset and root. The normalised metric
+//!    `|c(n)|^2 / (E_t E_r(n))` (robust to AGC steps: each window is normalised by its own
+//!    energy) is summed over every 5 ms half frame of the stretch at the lag the PSS would
+//!    have there: a receiver whose sampling clock comes from the same crystal as its local
+//!    oscillator (every rtl-sdr, HackRF, USRP) sees a carrier offset `f` together with a
+//!    sampling-rate error `epsilon = -f / f_c` (tens of ppm for a dongle without a TCXO,
+//!    58 samples over a second at 1.92 Msps), so for each offset hypothesis the lag of stream
+//!    sample `n` is `n (1 + f / f_c)` modulo the half frame.
+//! 2. **A threshold from a stated false-alarm probability.** With noise alone each half frame
+//!    adds an independent, exponentially distributed metric, so the sum over `K` half frames,
+//!    divided by its mean, is `Gamma(K, 1)` (the mean is measured as the median of every lag
+//!    of the same hypothesis over `K - 1/3`, the Gamma median); the threshold holds the
+//!    chance that any lag of any root and offset exceeds it to `p_false_alarm`.
+//! 3. **SSS over every half frame.** Each PSS candidate is tested against every SSS hypothesis
+//!    (`N_ID^(1)`, which SSS comes first, FDD/TDD, normal/extended CP): per half frame the
+//!    SSS is equalised with the channel of its own PSS (chapter eq. (24) on the PSS) and the
+//!    normalised correlation `|sum_k Y_s H* d|^2 / (E_y E_h)` (exponential with mean 1/62 for
+//!    noise) is summed over the half frames, `62 x` the sum being `Gamma(K, 1)` for noise; a
+//!    threshold for `p_false_alarm` over every hypothesis tested.
+//! 4. **Carrier offset** from the finest PSS bin (a 250 Hz search around the coarse one), the
+//!    SSS-to-PSS phase (unambiguous within +-7 kHz for FDD, +-2.3 kHz for TDD) and the 5 ms
+//!    PSS-to-PSS phase (+-100 Hz), each averaged over the stretch.
+//! 5. **Successive cancellation.** A cell found has its PSS and SSS rebuilt and subtracted
+//!    from the stretch ([`crate::sync_cancel`], its frames `10 ms (1 + epsilon)` apart), and the
+//!    search is repeated, over offsets near those of the cells found (eNodeBs hold their
+//!    carrier within 0.05 ppm, TS 36.104 §6.5.1; a vehicle adds at most a few hundred hertz
+//!    of Doppler), for the weaker cells on the same carrier, until nothing passes.
+//!
+//! What is reported here is what the sync signals show; the receiver confirms every cell by
+//! its CRS over many subframes or its MIB CRC before reporting it.
+
+use crate::cell_search::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig, CellSearchResult};
+use crate::crs_detect::{CrsPresence, crs_presence};
+use crate::error::{LteError, invalid};
+use crate::frame::{DuplexMode, FrameTiming, pss_symbols};
+use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
+use crate::pss::{pss_sequence, pss_subcarrier, pss_time_domain};
+use crate::pss_search::decimate;
+use crate::sss::{SssSubframe, sss_sequence};
+use crate::sync_cancel::{SyncCanceller, SyncInterferer};
+use num_complex::{Complex32, Complex64};
+use rustfft::{Fft, FftPlanner};
+use std::f64::consts::PI;
+use std::sync::Arc;
+
+/// Overlap-save block of the PSS correlation at 1.92 Msps.
+const BLOCK: usize = 768;
+/// New lags per block (a whole number of them per half frame: 15).
+const HOP: usize = BLOCK - ACQ_FFT;
+/// Bin spacing of the block, Hz.
+const BIN_HZ: f64 = ACQ_RATE_HZ / BLOCK as f64;
+/// A half frame (5 ms) at 1.92 Msps.
+pub(crate) const HALF_FRAME: usize = 75 * ACQ_FFT;
+/// FFT-window advance into the CP at 1.92 Msps, samples.
+const BACKOFF: usize = 2;
+/// PSS candidates that may lie within this many lags of a stronger one of the same root and
+/// a nearby offset are the same peak.
+const PEAK_REACH: usize = 3;
+
+/// `ln P(Gamma(k, 1) > t)` for integer `k >= 1`: `-t + ln sum_{i<k} t^i / i!`.
+pub(crate) fn gamma_log_survival(k: usize, t: f64) -> f64 {
+    if t <= 0.0 {
+        return 0.0;
+    }
+    let lt = t.ln();
+    let terms: Vec<f64> = (0..k.max(1))
+        .scan(0.0f64, |lf, i| {
+            if i > 0 {
+                *lf += (i as f64).ln();
+            }
+            Some(i as f64 * lt - *lf)
+        })
+        .collect();
+    let m = terms.iter().copied().fold(f64::MIN, f64::max);
+    -t + m + terms.iter().map(|v| (v - m).exp()).sum::<f64>().ln()
+}
+
+/// The `t` with `P(Gamma(k, 1) > t) = p`.
+pub(crate) fn gamma_threshold(k: usize, p: f64) -> f64 {
+    let target = p.clamp(1e-300, 1.0).ln();
+    let (mut lo, mut hi) = (0.0f64, k as f64 + 10.0);
+    while gamma_log_survival(k, hi) > target {
+        hi *= 2.0;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if gamma_log_survival(k, mid) > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
+
+/// Sampling-rate error `epsilon` that goes with carrier offset `cfo_hz` at `carrier_hz` when
+/// one crystal makes both (`None`: no carrier known, no drift assumed).
+pub fn sampling_offset(cfo_hz: f64, carrier_hz: Option<f64>) -> f64 {
+    carrier_hz
+        .filter(|f| *f > 0.0)
+        .map_or(0.0, |fc| -cfo_hz / fc)
+}
+
+/// One accumulated PSS hypothesis: root, offset and the summed metric per reference lag.
+struct PssMap {
+    n_id_2: u8,
+    cfo_hz: f64,
+    acc: Vec<f32>,
+}
+
+/// A PSS candidate above the threshold.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    n_id_2: u8,
+    cfo_hz: f64,
+    /// Reference lag (stream sample of the first half frame's PSS, drift removed).
+    lag: usize,
+    /// Accumulated metric over its floor (`Gamma(K, 1)` for noise).
+    score: f64,
+}
+
+/// The PSS correlator of step 1.
+struct PssCorrelator {
+    fwd: Arc<dyn Fft<f32>>,
+    inv: Arc<dyn Fft<f32>>,
+    /// Conjugate spectra of the three zero-padded PSS templates, and their energies.
+    templates: Vec<(Vec<Complex32>, f64)>,
+}
+
+impl PssCorrelator {
+    fn new() -> Result<Self, LteError> {
+        let mut planner = FftPlanner::new();
+        let fwd = planner.plan_fft_forward(BLOCK);
+        let inv = planner.plan_fft_inverse(BLOCK);
+        let mut templates = Vec::with_capacity(3);
+        for n_id_2 in 0..3u8 {
+            let t = pss_time_domain(n_id_2, ACQ_FFT)?;
+            let e_t: f64 = t.iter().map(|v| v.norm_sqr() as f64).sum();
+            let mut buf = vec![Complex32::new(0.0, 0.0); BLOCK];
+            buf[..ACQ_FFT].copy_from_slice(&t);
+            fwd.process(&mut buf);
+            buf.iter_mut().for_each(|v| *v = v.conj());
+            templates.push((buf, e_t));
+        }
+        Ok(Self {
+            fwd,
+            inv,
+            templates,
+        })
+    }
+
+    /// Step 1 over the whole half frames of `x` for `roots` x `cfos` (multiples of
+    /// [`BIN_HZ`]); returns the maps and the number of half frames `K`.
+    fn accumulate(
+        &self,
+        x: &[Complex32],
+        roots: &[u8],
+        cfos: &[f64],
+        carrier_hz: Option<f64>,
+    ) -> (Vec<PssMap>, usize) {
+        let k = x.len().saturating_sub(ACQ_FFT) / HALF_FRAME;
+        let lags = k * HALF_FRAME;
+        let mut cum = vec![0.0f64; x.len() + 1];
+        for (i, v) in x.iter().enumerate() {
+            cum[i + 1] = cum[i] + v.norm_sqr() as f64;
+        }
+        let mut maps: Vec<(PssMap, i64, f64)> = Vec::new();
+        for &r in roots {
+            for &f in cfos {
+                maps.push((
+                    PssMap {
+                        n_id_2: r,
+                        cfo_hz: f,
+                        acc: vec![0.0; HALF_FRAME],
+                    },
+                    (f / BIN_HZ).round() as i64,
+                    1.0 - sampling_offset(f, carrier_hz),
+                ));
+            }
+        }
+        let mut spec = vec![Complex32::new(0.0, 0.0); BLOCK];
+        let mut prod = vec![Complex32::new(0.0, 0.0); BLOCK];
+        let mut scratch = vec![
+            Complex32::new(0.0, 0.0);
+            self.fwd
+                .get_inplace_scratch_len()
+                .max(self.inv.get_inplace_scratch_len())
+        ];
+        let norm = 1.0 / (BLOCK as f64 * BLOCK as f64);
+        let mut s = 0;
+        while s < lags {
+            let end = (s + BLOCK).min(x.len());
+            spec.fill(Complex32::new(0.0, 0.0));
+            spec[..end - s].copy_from_slice(&x[s..end]);
+            self.fwd.process_with_scratch(&mut spec, &mut scratch);
+            for (map, q, scale) in maps.iter_mut() {
+                let (t, e_t) = &self.templates[map.n_id_2 as usize];
+                // Mixing by -f is X(k + q).
+                let q = q.rem_euclid(BLOCK as i64) as usize;
+                let (head, tail) = spec.split_at(q);
+                for ((p, tv), xv) in prod.iter_mut().zip(t).zip(tail.iter().chain(head)) {
+                    *p = xv * tv;
+                }
+                self.inv.process_with_scratch(&mut prod, &mut scratch);
+                for (m, c) in prod.iter().take(HOP).enumerate() {
+                    let n = s + m;
+                    if n >= lags {
+                        break;
+                    }
+                    let e_r = cum[n + ACQ_FFT] - cum[n];
+                    if e_r <= 0.0 {
+                        continue;
+                    }
+                    let metric = c.norm_sqr() as f64 * norm / (e_t * e_r);
+                    let r = ((n as f64 * *scale).round() as usize) % HALF_FRAME;
+                    map.acc[r] += metric as f32;
+                }
+            }
+            s += HOP;
+        }
+        (maps.into_iter().map(|(m, _, _)| m).collect(), k)
+    }
+}
+
+/// Step 2: every local maximum over the threshold, strongest first, one per peak.
+fn candidates(maps: &[PssMap], k: usize, p_false_alarm: f64) -> Vec<Candidate> {
+    let trials = (maps.len() * HALF_FRAME) as f64;
+    let t = gamma_threshold(k, p_false_alarm / trials);
+    let mut out: Vec<Candidate> = Vec::new();
+    for map in maps {
+        let mut sorted = map.acc.clone();
+        let mid = sorted.len() / 2;
+        let (_, median, _) = sorted.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        let floor = *median as f64 / (k as f64 - 1.0 / 3.0).max(0.5);
+        if floor <= 0.0 {
+            continue;
+        }
+        let n = map.acc.len();
+        for (lag, &v) in map.acc.iter().enumerate() {
+            let score = v as f64 / floor;
+            if score <= t {
+                continue;
+            }
+            let local_max = (1..=PEAK_REACH)
+                .all(|d| map.acc[(lag + d) % n] <= v && map.acc[(lag + n - d) % n] < v);
+            if local_max {
+                out.push(Candidate {
+                    n_id_2: map.n_id_2,
+                    cfo_hz: map.cfo_hz,
+                    lag,
+                    score,
+                });
+            }
+        }
+    }
+    out.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut kept: Vec<Candidate> = Vec::new();
+    for c in out {
+        let same = kept.iter().any(|q| {
+            q.n_id_2 == c.n_id_2
+                && {
+                    let d = q.lag.abs_diff(c.lag);
+                    d.min(HALF_FRAME - d) <= PEAK_REACH
+                }
+                && (q.cfo_hz - c.cfo_hz).abs() <= 1.5 * BIN_HZ * 2.0
+        });
+        if !same {
+            kept.push(c);
+        }
+    }
+    kept
+}
+
+/// The 62 central subcarriers of the 1.92 Msps symbol whose useful part starts at stream
+/// sample `n` of `x`, with offset `f_hz` removed (phase referred to sample 0).
+fn demod(x: &[Complex32], n: usize, f_hz: f64, ofdm: &Ofdm) -> Option<Vec<Complex32>> {
+    let y = grid_at(x, n, f_hz, ofdm)?;
+    Some((0..62).map(|i| y[pss_subcarrier(i, 6)]).collect())
+}
+
+/// Stream positions (1.92 Msps) of the PSS useful starts of candidate `c`, one per half frame
+/// `j = 0, 1, ...`, that lie in `x` with room for an SSS `reach` samples before.
+fn pss_positions(
+    c: &Candidate,
+    len: usize,
+    carrier_hz: Option<f64>,
+    reach: usize,
+) -> Vec<(usize, usize)> {
+    let scale = 1.0 - sampling_offset(c.cfo_hz, carrier_hz);
+    (0..)
+        .map(|j| {
+            (
+                j,
+                ((c.lag + j * HALF_FRAME) as f64 / scale).round() as usize,
+            )
+        })
+        .take_while(|&(_, n)| n + ACQ_FFT <= len)
+        .filter(|&(_, n)| n >= reach + BACKOFF)
+        .collect()
+}
+
+/// The SSS hypotheses of one test: (duplex, CP, sequence pair per `N_ID^(1)`).
+struct SssHypothesis {
+    duplex: DuplexMode,
+    cp: CyclicPrefix,
+    offset: usize,
+}
+
+/// The best SSS hypothesis of step 3 for candidate `c`: (score `62 sum_j m_j`, `N_ID^(1)`,
+/// the SSS seen in the first half frame, duplex, CP, half frames used).
+type SssBest = (f64, u16, SssSubframe, DuplexMode, CyclicPrefix, usize);
+
+fn sss_test(
+    x: &[Complex32],
+    c: &Candidate,
+    n_id_1s: &[u16],
+    carrier_hz: Option<f64>,
+    ofdm: &Ofdm,
+) -> Result<Option<SssBest>, LteError> {
+    let d = pss_sequence(c.n_id_2)?;
+    let mut hyps = Vec::new();
+    for duplex in [DuplexMode::Fdd, DuplexMode::Tdd] {
+        for cp in [CyclicPrefix::Normal, CyclicPrefix::Extended] {
+            let offset = FrameTiming::new(ACQ_FFT, cp)?.sss_to_pss(duplex);
+            hyps.push(SssHypothesis { duplex, cp, offset });
+        }
+    }
+    let reach = hyps.iter().map(|h| h.offset).max().unwrap_or(0);
+    let positions = pss_positions(c, x.len(), carrier_hz, reach);
+    let k = positions.len();
+    if k == 0 {
+        return Ok(None);
+    }
+    let mut seqs = Vec::with_capacity(n_id_1s.len());
+    for &n1 in n_id_1s {
+        seqs.push([
+            sss_sequence(n1, c.n_id_2, SssSubframe::Zero)?,
+            sss_sequence(n1, c.n_id_2, SssSubframe::Five)?,
+        ]);
+    }
+    let mut best: Option<SssBest> = None;
+    for h in &hyps {
+        // Per half frame j: z(k) = Y_s(k) H*(k) and its normaliser E_y E_h.
+        let mut zs: Vec<(usize, Vec<Complex32>, f64)> = Vec::with_capacity(k);
+        for &(j, n) in &positions {
+            let (Some(yp), Some(ys)) = (
+                demod(x, n - BACKOFF, c.cfo_hz, ofdm),
+                demod(x, n - h.offset - BACKOFF, c.cfo_hz, ofdm),
+            ) else {
+                continue;
+            };
+            let hch: Vec<Complex32> = yp.iter().zip(&d).map(|(y, dv)| y * dv.conj()).collect();
+            let e_h: f64 = hch.iter().map(|v| v.norm_sqr() as f64).sum();
+            let e_y: f64 = ys.iter().map(|v| v.norm_sqr() as f64).sum();
+            let z = ys.iter().zip(&hch).map(|(y, hv)| y * hv.conj()).collect();
+            zs.push((j, z, (e_y * e_h).max(1e-30)));
+        }
+        for (i, seq) in seqs.iter().enumerate() {
+            for first in 0..2usize {
+                let score: f64 = zs
+                    .iter()
+                    .map(|(j, z, norm)| {
+                        let q = &seq[(first + j) % 2];
+                        let v: Complex32 = z.iter().zip(q).map(|(zv, &dv)| zv * dv).sum();
+                        v.norm_sqr() as f64 / norm
+                    })
+                    .sum::<f64>()
+                    * 62.0;
+                if best.as_ref().is_none_or(|b| score > b.0) {
+                    let sf = if first == 0 {
+                        SssSubframe::Zero
+                    } else {
+                        SssSubframe::Five
+                    };
+                    best = Some((score, n_id_1s[i], sf, h.duplex, h.cp, zs.len()));
+                }
+            }
+        }
+    }
+    Ok(best)
+}
+
+/// Step 4: the candidate's carrier offset from its PSS over the stretch, then the cyclic
+/// prefixes, then the 5 ms PSS-to-PSS phase.
+///
+/// (a) The two halves of every SSS window (33 us apart, unambiguous within +-15 kHz), their
+/// products summed coherently over the half frames: the SSS, not the PSS, whose Zadoff-Chu
+/// sequence couples frequency and delay (at a lag a fraction of a sample off, the PSS halves
+/// read the offset hundreds of hertz towards the coarse bin). (b) Van de Beek's CP estimate (chapter
+/// Section 6.2.1) over every symbol of the stretch at the cell's frame timing, taken when it
+/// moves (a) by less than a kilohertz: the cells of one network share their carrier to within
+/// 0.05 ppm (TS 36.104 §6.5.1), so the other cells' prefixes hardly bias it. (c) The phase
+/// from one PSS to the next (+-100 Hz), summed over the stretch. The SSS-to-PSS phase is not
+/// used: eNodeBs that switch their sync signals between antennas (a 2-port cell of the shared
+/// rtl-sdr captures does) leave it random from one half frame to the next.
+fn refine_cfo(
+    x: &[Complex32],
+    c: &Candidate,
+    sss: &SssBest,
+    carrier_hz: Option<f64>,
+    ofdm: &Ofdm,
+) -> Result<f64, LteError> {
+    let (_, n_id_1, first, duplex, cp, _) = *sss;
+    let timing = FrameTiming::new(ACQ_FFT, cp)?;
+    let off = timing.sss_to_pss(duplex);
+    let positions = pss_positions(c, x.len(), carrier_hz, off);
+    let ofdm_cp = Ofdm::new(ACQ_FFT, 6, cp)?;
+    let sss_time = |sf: SssSubframe| -> Result<Vec<Complex32>, LteError> {
+        let mut g = vec![Complex32::new(0.0, 0.0); 72];
+        for (i, v) in sss_sequence(n_id_1, c.n_id_2, sf)?.into_iter().enumerate() {
+            g[pss_subcarrier(i, 6)] = Complex32::new(v, 0.0);
+        }
+        let sym = ofdm_cp.modulate_symbol(1, &g)?;
+        Ok(sym[ofdm_cp.cp_len(1)..].to_vec())
+    };
+    let templates = [sss_time(SssSubframe::Zero)?, sss_time(SssSubframe::Five)?];
+    let first_i = usize::from(first == SssSubframe::Five);
+    let half = ACQ_FFT / 2;
+    let w = -2.0 * PI * c.cfo_hz / ACQ_RATE_HZ;
+    let c64 = |v: Complex32| Complex64::new(v.re as f64, v.im as f64);
+    let split: Complex64 = positions
+        .iter()
+        .map(|&(j, n)| {
+            let t = &templates[(first_i + j) % 2];
+            let u = n - off;
+            let part = |a: usize, b: usize| -> Complex64 {
+                (a..b)
+                    .map(|i| c64(x[u + i] * t[i].conj()) * Complex64::from_polar(1.0, w * i as f64))
+                    .sum()
+            };
+            part(half, ACQ_FFT) * part(0, half).conj()
+        })
+        .sum();
+    let f1 = c.cfo_hz + split.arg() * ACQ_RATE_HZ / (2.0 * PI * half as f64);
+    // (b) The CRS of slots 0 and 1 (and 10 and 11), 0.5 ms apart on the same subcarriers.
+    let pss_sym = pss_symbols(duplex, cp)[if first == SssSubframe::Zero { 0 } else { 1 }];
+    let frame_start = c.lag as f64 - timing.useful_start(pss_sym) as f64;
+    let drift = sampling_offset(c.cfo_hz, carrier_hz);
+    let f2 = match crs_slot_phase(x, frame_start, drift, n_id_1 * 3 + c.n_id_2 as u16, cp, f1)? {
+        Some(d) => f1 + d,
+        None => f1,
+    };
+    // (c) PSS to PSS (phases referred to stream sample 0: the residual alone turns them).
+    let d = pss_sequence(c.n_id_2)?;
+    let h: Vec<(usize, Complex64)> = positions
+        .iter()
+        .filter_map(|&(j, n)| {
+            let yp = demod(x, n - BACKOFF.min(n), f2, ofdm)?;
+            Some((j, c64(yp.iter().zip(&d).map(|(y, dv)| y * dv.conj()).sum())))
+        })
+        .collect();
+    let s: Complex64 = h
+        .windows(2)
+        .filter(|w| w[1].0 == w[0].0 + 1)
+        .map(|w| w[1].1 * w[0].1.conj())
+        .sum();
+    if s.norm() == 0.0 {
+        return Ok(f2);
+    }
+    let scale = 1.0 - sampling_offset(c.cfo_hz, carrier_hz);
+    let dt = HALF_FRAME as f64 / scale / ACQ_RATE_HZ;
+    Ok(f2 + s.arg() / (2.0 * PI * dt))
+}
+
+/// Residual offset (Hz, within +-1 kHz) of cell `cell_id` in `x` (1.92 Msps) after removing
+/// `f_hz`, from its port-0 pilots `P_s(k) = Y_s(k) r_s*(k)` on the same subcarriers of slots
+/// `s` and `s + 1` (s = 0, 10) of every frame: `arg sum P_s+1 P_s* / (2 pi 0.5 ms)`. Slots 0,
+/// 1, 10 and 11 are downlink in FDD and every TDD configuration.
+fn crs_slot_phase(
+    x: &[Complex32],
+    frame_start: f64,
+    drift: f64,
+    cell_id: u16,
+    cp: CyclicPrefix,
+    f_hz: f64,
+) -> Result<Option<f64>, LteError> {
+    let ofdm = Ofdm::new(ACQ_FFT, 6, cp)?;
+    let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
+    let slot_s = ofdm.slot_len() as f64 * (1.0 + drift) / ACQ_RATE_HZ;
+    let n_symb = cp.symbols_per_slot();
+    let pilots = |f0: f64, slot: usize, l: usize| -> Result<Option<Vec<Complex32>>, LteError> {
+        let u = f0 + (slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(l)) as f64;
+        let n = u.round() as i64 - BACKOFF as i64;
+        if n < 0 || n as usize + ACQ_FFT > x.len() {
+            return Ok(None);
+        }
+        let Some(y) = grid_at(x, n as usize, f_hz, &ofdm) else {
+            return Ok(None);
+        };
+        let el = crate::crs::crs_elements(0, slot, l, cell_id, 6, cp)?;
+        Ok(Some(el.iter().map(|e| y[e.k] * e.value.conj()).collect()))
+    };
+    let mut acc = Complex64::new(0.0, 0.0);
+    let frames = (x.len() as f64 / frame).ceil() as i64;
+    for m in -1..=frames {
+        let f0 = frame_start + m as f64 * frame;
+        for slot in [0usize, 10] {
+            for l in [0, n_symb - 3] {
+                let (Some(a), Some(b)) = (pilots(f0, slot, l)?, pilots(f0, slot + 1, l)?) else {
+                    continue;
+                };
+                for (p, q) in a.iter().zip(&b) {
+                    let v = q * p.conj();
+                    acc += Complex64::new(v.re as f64, v.im as f64);
+                }
+            }
+        }
+    }
+    if acc.norm() == 0.0 {
+        return Ok(None);
+    }
+    Ok(Some(acc.arg() / (2.0 * PI * slot_s)))
+}
+
+/// The 72 central subcarriers of the symbol whose FFT window starts at `n` (1.92 Msps),
+/// offset `f_hz` removed with its phase referred to sample 0.
+fn grid_at(x: &[Complex32], n: usize, f_hz: f64, ofdm: &Ofdm) -> Option<Vec<Complex32>> {
+    if n + ACQ_FFT > x.len() {
+        return None;
+    }
+    let w = -2.0 * PI * f_hz / ACQ_RATE_HZ;
+    let seg: Vec<Complex32> = (0..ACQ_FFT)
+        .map(|i| {
+            let ph = (w * (n + i) as f64).rem_euclid(2.0 * PI);
+            x[n + i] * Complex32::new(ph.cos() as f32, ph.sin() as f32)
+        })
+        .collect();
+    ofdm.demodulate_symbol(&seg).ok()
+}
+
+/// Settings of [`scan_cells`] beyond [`CellSearchConfig`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ScanContext<'a> {
+    /// RF carrier (Hz), for the sampling offset that goes with a carrier offset.
+    pub carrier_hz: Option<f64>,
+    /// Only these cell identities (`None`: any).
+    pub only: Option<&'a [u16]>,
+    /// Carrier offsets of cells already known (the search for more stays near them).
+    pub known_cfos_hz: &'a [f64],
+}
+
+/// The cells whose sync signals `samples` (at `fft_size * 15 kHz`; the first
+/// `cfg.max_search_s` of them are searched) show, strongest first, after the sync symbols of
+/// `cancel` (cells already tracked) are removed. Sample indices in the results are relative
+/// to `samples`; `frame_start` is the first frame start at or after `-1 frame`.
+pub fn scan_cells(
+    samples: &[Complex32],
+    fft_size: usize,
+    cfg: &CellSearchConfig,
+    ctx: &ScanContext<'_>,
+    cancel: &[SyncInterferer],
+) -> Result<ScanOutcome, LteError> {
+    if fft_size == 0 || !fft_size.is_multiple_of(ACQ_FFT) {
+        return Err(invalid("fft_size", fft_size, "a positive multiple of 128"));
+    }
+    if !(cfg.cfo_step_hz > 0.0 && cfg.max_cfo_hz >= 0.0 && cfg.max_cfo_hz <= 480e3) {
+        return Err(invalid(
+            "cfo search",
+            format!("{} / {}", cfg.max_cfo_hz, cfg.cfo_step_hz),
+            "step > 0, 0 <= max <= 480 kHz",
+        ));
+    }
+    if !(cfg.p_false_alarm > 0.0 && cfg.p_false_alarm < 1.0) {
+        return Err(invalid("p_false_alarm", cfg.p_false_alarm, "0 < p < 1"));
+    }
+    let ratio = fft_size / ACQ_FFT;
+    let fs = fft_size as f64 * SUBCARRIER_SPACING_HZ;
+    let max_len = ((cfg.max_search_s * fs) as usize).max(fft_size);
+    let head = &samples[..samples.len().min(max_len)];
+    let mut x = decimate(head, ratio);
+    if x.len() < HALF_FRAME + ACQ_FFT {
+        return Err(LteError::NotEnoughSamples {
+            stage: "cell scan (one 5 ms half frame)",
+            needed: (HALF_FRAME + ACQ_FFT) * ratio,
+            got: samples.len(),
+        });
+    }
+    // The DC of an 8-bit dongle (a constant over the stretch) is not a cell's.
+    let mean: Complex32 = x.iter().sum::<Complex32>() / x.len() as f32;
+    x.iter_mut().for_each(|v| *v -= mean);
+    if !cancel.is_empty() {
+        SyncCanceller::new(ACQ_FFT, cancel)?.cancel(&mut x, 0)?;
+    }
+    let roots: Vec<u8> = match ctx.only {
+        Some(ids) => {
+            let mut r: Vec<u8> = ids.iter().map(|&p| (p % 3) as u8).collect();
+            r.sort_unstable();
+            r.dedup();
+            r
+        }
+        None => vec![0, 1, 2],
+    };
+    let correlator = PssCorrelator::new()?;
+    let ofdm = Ofdm::new(ACQ_FFT, 6, CyclicPrefix::Normal)?;
+    let step_bins = (cfg.cfo_step_hz / BIN_HZ).round().max(1.0);
+    let step = step_bins * BIN_HZ;
+    let wide: Vec<f64> = {
+        let n = (cfg.max_cfo_hz / step).floor() as i64;
+        (-n..=n).map(|b| b as f64 * step).collect()
+    };
+    let mut known_cfos: Vec<f64> = ctx.known_cfos_hz.to_vec();
+    known_cfos.extend(cancel.iter().map(|c| c.doppler_hz));
+    let mut found: Vec<CellSearchResult> = Vec::new();
+    let mut rejected = Vec::new();
+    // Candidates whose cell the CRS did not confirm (root, lag): not tried again.
+    let mut refused: Vec<(u8, usize)> = Vec::new();
+    while found.len() < cfg.max_cells {
+        let cfos = if known_cfos.is_empty() {
+            wide.clone()
+        } else {
+            near(&known_cfos, cfg.neighbour_cfo_hz, step)
+        };
+        let (maps, k) = correlator.accumulate(&x, &roots, &cfos, ctx.carrier_hz);
+        let cands = candidates(&maps, k, cfg.p_false_alarm);
+        let mut hit = None;
+        for c in cands.iter().take(cfg.candidates.max(1)) {
+            let near_lag = |lag: usize| {
+                let d = lag.abs_diff(c.lag);
+                d.min(HALF_FRAME - d) <= PEAK_REACH
+            };
+            if found.iter().any(|f| same_cell_peak(f, c, ratio))
+                || refused
+                    .iter()
+                    .any(|&(r, lag)| r == c.n_id_2 && near_lag(lag))
+            {
+                continue;
+            }
+            let ids: Vec<u16> = match ctx.only {
+                Some(ids) => ids
+                    .iter()
+                    .filter(|&&p| (p % 3) as u8 == c.n_id_2)
+                    .map(|&p| p / 3)
+                    .collect(),
+                None => (0..168).collect(),
+            };
+            if ids.is_empty() {
+                continue;
+            }
+            let Some(best) = sss_test(&x, c, &ids, ctx.carrier_hz, &ofdm)? else {
+                continue;
+            };
+            // Every hypothesis of every candidate tried counts against the false alarms.
+            let hypotheses = (ids.len() * 8 * cfg.candidates.max(1)) as f64;
+            let threshold = gamma_threshold(best.5, cfg.p_false_alarm / hypotheses);
+            if best.0 <= threshold {
+                continue;
+            }
+            let cfo_hz = refine_cfo(&x, c, &best, ctx.carrier_hz, &ofdm)?;
+            let cell = result(
+                samples,
+                fft_size,
+                c,
+                &best,
+                threshold,
+                cfo_hz,
+                ctx.carrier_hz,
+            )?;
+            // Confirmed by its CRS over the stretch (at 1.92 Msps), or refused.
+            let y = crate::cfo::mix(&x, -cfo_hz, ACQ_RATE_HZ);
+            let presence = crs_presence(
+                &y,
+                cell.frame_start.div_euclid(ratio as i64),
+                cell.sampling_offset_ppm * 1e-6,
+                ACQ_FFT,
+                cell.cell_id,
+                cell.duplex,
+                cell.cp,
+                cfg.p_false_alarm,
+            )?;
+            if presence.confirmed() {
+                hit = Some(cell);
+                break;
+            }
+            refused.push((c.n_id_2, c.lag));
+            rejected.push((cell, presence));
+        }
+        let Some(cell) = hit else {
+            break;
+        };
+        let cfo_hz = cell.cfo_hz;
+        let interferer = SyncInterferer::new(&cell, cell.frame_start as f64 / fs, cfo_hz)
+            .with_drift(sampling_offset(cfo_hz, ctx.carrier_hz));
+        SyncCanceller::new(ACQ_FFT, std::slice::from_ref(&interferer))?.cancel(&mut x, 0)?;
+        known_cfos.push(cfo_hz);
+        found.push(cell);
+    }
+    Ok(ScanOutcome {
+        cells: found,
+        rejected,
+    })
+}
+
+/// What [`scan_cells`] found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanOutcome {
+    /// Cells whose sync signals passed and whose CRS confirmed them, strongest first.
+    pub cells: Vec<CellSearchResult>,
+    /// Cells whose sync signals passed but whose CRS did not confirm them (phantoms of
+    /// deterministic interference, or cells too weak for their CRS), with the evidence.
+    pub rejected: Vec<(CellSearchResult, CrsPresence)>,
+}
+
+/// Offsets within `reach_hz` of each of `cfos`, on the `step` grid of the block's bins.
+fn near(cfos: &[f64], reach_hz: f64, step: f64) -> Vec<f64> {
+    let n = (reach_hz / step).ceil() as i64;
+    let mut out: Vec<f64> = Vec::new();
+    for &f in cfos {
+        let centre = (f / step).round() as i64;
+        for b in centre - n..=centre + n {
+            let v = b as f64 * step;
+            if !out.contains(&v) {
+                out.push(v);
+            }
+        }
+    }
+    out
+}
+
+/// Whether candidate `c` is the PSS of cell `f` already found (its PSS was cancelled, but a
+/// residue can remain).
+fn same_cell_peak(f: &CellSearchResult, c: &Candidate, ratio: usize) -> bool {
+    let lag = (f.pss_sample / ratio) % HALF_FRAME;
+    let d = lag.abs_diff(c.lag);
+    f.n_id_2 == c.n_id_2 && d.min(HALF_FRAME - d) <= PEAK_REACH
+}
+
+/// The cell of candidate `c` with SSS hypothesis `best`, timed at the input rate.
+fn result(
+    samples: &[Complex32],
+    fft_size: usize,
+    c: &Candidate,
+    best: &SssBest,
+    threshold: f64,
+    cfo_hz: f64,
+    carrier_hz: Option<f64>,
+) -> Result<CellSearchResult, LteError> {
+    let (score, n_id_1, first, duplex, cp, k) = *best;
+    let ratio = fft_size / ACQ_FFT;
+    let half = if first == SssSubframe::Zero { 0 } else { 1 };
+    let pss_sym = pss_symbols(duplex, cp)[half];
+    let pss_sample =
+        crate::cell_search::refine_pss_sample(samples, fft_size, c.lag * ratio, c.n_id_2, cfo_hz)?;
+    let timing = FrameTiming::new(fft_size, cp)?;
+    let frame_start = pss_sample as i64 - timing.useful_start(pss_sym) as i64;
+    Ok(CellSearchResult {
+        cell_id: 3 * n_id_1 + c.n_id_2 as u16,
+        n_id_1,
+        n_id_2: c.n_id_2,
+        duplex,
+        cp,
+        sss_subframe: first,
+        pss_sample,
+        frame_start,
+        cfo_hz,
+        pss_metric: c.score,
+        // The SSS evidence as the mean normalised correlation per half frame.
+        sss_metric: score / (62.0 * k.max(1) as f64),
+        sss_threshold: threshold / (62.0 * k.max(1) as f64),
+        half_frames: k,
+        sampling_offset_ppm: sampling_offset(cfo_hz, carrier_hz) * 1e6,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gamma_survival_matches_closed_forms() {
+        // k = 1: exponential.
+        assert!((gamma_log_survival(1, 3.0) - (-3.0)).abs() < 1e-12);
+        // k = 2: e^-t (1 + t).
+        let t = 5.0f64;
+        assert!((gamma_log_survival(2, t) - (-t + (1.0 + t).ln())).abs() < 1e-12);
+        // k = 3: e^-t (1 + t + t^2 / 2).
+        assert!((gamma_log_survival(3, t) - (-t + (1.0 + t + t * t / 2.0).ln())).abs() < 1e-12);
+        let th = gamma_threshold(40, 1e-9);
+        assert!((gamma_log_survival(40, th) - 1e-9f64.ln()).abs() < 1e-6);
+        assert!(th > 40.0);
+    }
+}
