@@ -642,6 +642,22 @@ impl LteReceiver {
             };
             match scanned {
                 Ok(outcome) => {
+                    if outcome.cells.is_empty() {
+                        // Why nothing was found: no sync signal passed, or the CRS refused
+                        // what did (the strongest refused one named).
+                        let best = outcome
+                            .rejected
+                            .iter()
+                            .max_by(|a, b| a.1.coherence.total_cmp(&b.1.coherence));
+                        self.last_search_error = Some(LteError::NoCellDetected {
+                            signal: match best {
+                                None => "PSS + SSS over every half frame searched",
+                                Some(_) => "CRS (confirming the cells the PSS + SSS showed)",
+                            },
+                            metric: best.map_or(0.0, |b| b.1.coherence),
+                            threshold: best.map_or(0.0, |b| b.1.threshold),
+                        });
+                    }
                     for (cell, p) in outcome.rejected {
                         events.push(ReceiverEvent::Unconfirmed {
                             cell,
