@@ -39,7 +39,7 @@ fn cells(name: &str) -> Option<Vec<serde_json::Value>> {
     Some(doc["cells"].as_array().expect("cells").clone())
 }
 
-fn cell<'a>(cells: &'a [serde_json::Value], pci: u64) -> &'a serde_json::Value {
+fn cell(cells: &[serde_json::Value], pci: u64) -> &serde_json::Value {
     cells
         .iter()
         .find(|c| c["pci"].as_u64() == Some(pci))
