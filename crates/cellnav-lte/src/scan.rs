@@ -264,10 +264,7 @@ fn candidates(maps: &[PssMap], k: usize, p_false_alarm: f64) -> Vec<Candidate> {
     for c in out {
         let same = kept.iter().any(|q| {
             q.n_id_2 == c.n_id_2
-                && {
-                    let d = q.lag.abs_diff(c.lag);
-                    d.min(HALF_FRAME - d) <= PEAK_REACH
-                }
+                && half_frame_distance(q.lag, c.lag) <= PEAK_REACH
                 && (q.cfo_hz - c.cfo_hz).abs() <= 1.5 * BIN_HZ * 2.0
         });
         if !same {
@@ -726,8 +723,13 @@ fn near(cfos: &[f64], reach_hz: f64, step: f64) -> Vec<f64> {
 /// residue can remain).
 fn same_cell_peak(f: &CellSearchResult, c: &Candidate, ratio: usize) -> bool {
     let lag = (f.pss_sample / ratio) % HALF_FRAME;
-    let d = lag.abs_diff(c.lag);
-    f.n_id_2 == c.n_id_2 && d.min(HALF_FRAME - d) <= PEAK_REACH
+    f.n_id_2 == c.n_id_2 && half_frame_distance(lag, c.lag) <= PEAK_REACH
+}
+
+/// Distance between two lags taken modulo the half frame.
+fn half_frame_distance(a: usize, b: usize) -> usize {
+    let d = (a % HALF_FRAME).abs_diff(b % HALF_FRAME);
+    d.min(HALF_FRAME - d)
 }
 
 /// The cell of candidate `c` with SSS hypothesis `best`, timed at the input rate.
