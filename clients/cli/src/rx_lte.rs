@@ -133,8 +133,8 @@ fn record(
                 cell.sss_metric,
                 cell.sss_threshold,
                 cell.half_frames,
-                confirmation.crs_coherence,
-                confirmation.crs_threshold
+                confirmation.crs.coherence,
+                confirmation.crs.threshold
             ),
             ReceiverEvent::CellFound(_)
             | ReceiverEvent::Mib { .. }
@@ -239,8 +239,8 @@ fn cell_json(c: &CellStatus, counts: &BTreeMap<u16, usize>, rate_hz: f64) -> ser
         "sampling_offset_ppm": c.cell.sampling_offset_ppm,
         "cn0_db_hz": c.cn0_db_hz,
         "confirmed_by": c.confirmation.label(),
-        "crs_coherence": c.confirmation.crs_coherence,
-        "crs_threshold": c.confirmation.crs_threshold,
+        "crs_coherence": c.confirmation.crs.coherence,
+        "crs_threshold": c.confirmation.crs.threshold,
         "sss_metric": c.cell.sss_metric,
         "sss_threshold": c.cell.sss_threshold,
         "half_frames": c.cell.half_frames,

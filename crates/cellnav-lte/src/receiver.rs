@@ -55,7 +55,7 @@ use crate::cfo::mix;
 use crate::cfo_alias::cfo_alias;
 use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
-use crate::crs_detect::{CrsReport, crs_presence, detect_from_crs};
+use crate::crs_detect::{CrsPresence, CrsReport, crs_presence, detect_from_crs};
 use crate::error::{LteError, invalid};
 use crate::frame::{FrameTiming, pss_symbols};
 use crate::known_sss::refine_frame_start_by_sss;
@@ -170,28 +170,19 @@ pub struct CellStatus {
 pub struct Confirmation {
     /// The MIB decoded with a good CRC (masked for the port count found).
     pub mib_crc: bool,
-    /// Port-0 CRS coherence over the stretch.
-    pub crs_coherence: f64,
-    /// Its threshold for the search's false-alarm probability.
-    pub crs_threshold: f64,
-    /// CRS pilot pairs it was computed over.
-    pub crs_pairs: usize,
+    /// Port-0 CRS coherence over the stretch, with its threshold.
+    pub crs: CrsPresence,
 }
 
 impl Confirmation {
-    /// Whether the CRS confirm the cell.
-    pub fn crs(&self) -> bool {
-        self.crs_pairs > 0 && self.crs_coherence > self.crs_threshold
-    }
-
     /// Whether anything beyond the sync signals confirms the cell.
     pub fn confirmed(&self) -> bool {
-        self.mib_crc || self.crs()
+        self.mib_crc || self.crs.confirmed()
     }
 
     /// `"MIB+CRS"`, `"MIB"`, `"CRS"` or `"none"`.
     pub fn label(&self) -> &'static str {
-        match (self.mib_crc, self.crs()) {
+        match (self.mib_crc, self.crs.confirmed()) {
             (true, true) => "MIB+CRS",
             (true, false) => "MIB",
             (false, true) => "CRS",
@@ -562,26 +553,22 @@ impl LteReceiver {
         let s0 = self.base + self.buf.len() - len;
         // The stretch searched, without the sync symbols of the cells already tracked (the
         // scan cancels them itself, at its own rate).
-        let interferers = self
-            .interferers()
-            .filter(|c| !c.is_empty() && !self.cfg.scan);
-        let x: Vec<Complex32> = match interferers {
-            None => self.buf[self.buf.len() - len..].to_vec(),
-            Some(all) => {
-                let cells: Vec<SyncInterferer> = all.into_iter().map(|(_, c)| c).collect();
-                let mut copy = self.buf[self.buf.len() - len..].to_vec();
-                SyncCanceller::new(self.fft_size, &cells)?.cancel(&mut copy, s0)?;
-                copy
-            }
-        };
-        let x = &x[..];
-        // The tracked cells, timed from the stretch's start, are cancelled before the scan.
-        let t0 = s0 as f64 / self.rate_hz;
-        let tracked: Vec<SyncInterferer> = self
+        let interferers: Vec<SyncInterferer> = self
             .interferers()
             .unwrap_or_default()
             .into_iter()
-            .map(|(_, mut c)| {
+            .map(|(_, c)| c)
+            .collect();
+        let mut x = self.buf[self.buf.len() - len..].to_vec();
+        if !interferers.is_empty() && !self.cfg.scan {
+            SyncCanceller::new(self.fft_size, &interferers)?.cancel(&mut x, s0)?;
+        }
+        let x = &x[..];
+        // The tracked cells, timed from the stretch's start, are cancelled before the scan.
+        let t0 = s0 as f64 / self.rate_hz;
+        let tracked: Vec<SyncInterferer> = interferers
+            .into_iter()
+            .map(|mut c| {
                 c.frame_start_s -= t0;
                 c
             })
@@ -658,14 +645,12 @@ impl LteReceiver {
                             threshold: best.map_or(0.0, |b| b.1.threshold),
                         });
                     }
-                    for (cell, p) in outcome.rejected {
+                    for (cell, crs) in outcome.rejected {
                         events.push(ReceiverEvent::Unconfirmed {
                             cell,
                             confirmation: Confirmation {
                                 mib_crc: false,
-                                crs_coherence: p.coherence,
-                                crs_threshold: p.threshold,
-                                crs_pairs: p.pairs,
+                                crs,
                             },
                         });
                     }
@@ -776,9 +761,7 @@ impl LteReceiver {
         )?;
         let confirmation = Confirmation {
             mib_crc: mib.is_some(),
-            crs_coherence: presence.coherence,
-            crs_threshold: presence.threshold,
-            crs_pairs: presence.pairs,
+            crs: presence,
         };
         // The single-window search (the library default) keeps every cell it finds, as it
         // always has; the scan reports only confirmed ones.

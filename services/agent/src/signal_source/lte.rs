@@ -172,8 +172,8 @@ fn log_event(e: &ReceiverEvent) {
         } => tracing::warn!(pci = cell_id, reason = %reason, "lte cell lost"),
         ReceiverEvent::Unconfirmed { cell, confirmation } => tracing::info!(
             pci = cell.cell_id,
-            crs_coherence = confirmation.crs_coherence,
-            crs_threshold = confirmation.crs_threshold,
+            crs_coherence = confirmation.crs.coherence,
+            crs_threshold = confirmation.crs.threshold,
             "lte cell seen in its sync signals, not confirmed by its MIB or CRS"
         ),
         ReceiverEvent::Mib { .. } | ReceiverEvent::Pseudorange(_) => {}
