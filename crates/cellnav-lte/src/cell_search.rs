@@ -57,6 +57,10 @@ pub struct CellSearchConfig {
     /// carrier offset (Hz, default 5 kHz: eNodeBs hold their carrier within 0.05 ppm,
     /// TS 36.104 §6.5.1, 130 Hz at 2.6 GHz; a vehicle's Doppler adds a few hundred hertz).
     pub neighbour_cfo_hz: f64,
+    /// Largest error of the receiver's oscillator (ppm, default 100: an rtl-sdr without a
+    /// TCXO); with the tuned centre it bounds the raster offsets [`crate::scan`] considers for
+    /// each carrier offset, each with its own sampling offset.
+    pub max_clock_ppm: f64,
 }
 
 impl Default for CellSearchConfig {
@@ -71,6 +75,7 @@ impl Default for CellSearchConfig {
             p_false_alarm: 1e-3,
             max_cells: 8,
             neighbour_cfo_hz: 5e3,
+            max_clock_ppm: 100.0,
         }
     }
 }
@@ -106,6 +111,10 @@ pub struct CellSearchResult {
     pub sss_threshold: f64,
     /// 5 ms half frames whose PSS/SSS pairs were combined (1 for a single-window search).
     pub half_frames: usize,
+    /// The cell's carrier minus the receiver's tuned centre (Hz, on the 100 kHz channel
+    /// raster): the part of `cfo_hz` that the user's tuning, not the receiver's oscillator,
+    /// put there (0 without a carrier frequency, or when tuned to the cell's carrier).
+    pub raster_offset_hz: f64,
     /// Sampling-clock offset (ppm) that goes with `cfo_hz` when one crystal drives the
     /// receiver's oscillator and sampling clock (`-cfo / f_c`; 0 without a carrier frequency).
     pub sampling_offset_ppm: f64,
@@ -336,6 +345,7 @@ fn search_restricted(
         sss_metric: hit.metric,
         sss_threshold,
         half_frames: 1,
+        raster_offset_hz: 0.0,
         sampling_offset_ppm: 0.0,
     })
 }

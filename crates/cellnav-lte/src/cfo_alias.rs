@@ -209,6 +209,7 @@ mod tests {
             sss_metric: 1.0,
             sss_threshold: 0.5,
             half_frames: 1,
+            raster_offset_hz: 0.0,
             sampling_offset_ppm: 0.0,
         }
     }

@@ -183,7 +183,7 @@ pub(crate) fn track(
         let advance = cfg.tracking.carrier_hz.and_then(|fc| {
             let (t_prev, f_prev) = ch.last_output?;
             let frames = ((epoch.frame_start_s - t_prev) / T_SUB_S).round();
-            let f_mean = 0.5 * (f_prev + epoch.doppler_hz);
+            let f_mean = 0.5 * (f_prev + epoch.doppler_hz) - ch.status.cell.raster_offset_hz;
             Some(frames * T_SUB_S * (1.0 - f_mean / fc))
         });
         ch.last_output = Some((epoch.frame_start_s, epoch.doppler_hz));

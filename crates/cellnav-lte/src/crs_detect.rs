@@ -220,50 +220,118 @@ pub fn crs_presence(
     cp: CyclicPrefix,
     p_false_alarm: f64,
 ) -> Result<CrsPresence, LteError> {
-    let ofdm = Ofdm::new(fft_size, 6, cp)?;
-    let backoff = (ofdm.cp_len(1) / 4) as i64;
-    let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
-    let symbols = downlink_crs_symbols(duplex, cp);
-    let (mut cross, mut power, mut pairs) = (Complex32::new(0.0, 0.0), 0.0f64, 0usize);
-    let mut per_frame = 0usize;
-    let frames = (samples.len() as f64 / frame).ceil() as i64 + 1;
-    for m in -1..frames {
-        let f0 = frame_start as f64 + m as f64 * frame;
-        let mut this_frame = 0usize;
-        for s in &symbols {
-            let start = (f0 + (s.slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(s.l)) as f64)
-                .round() as i64
-                - backoff;
-            if start < 0 || start as usize + fft_size > samples.len() {
-                continue;
-            }
-            let st = start as usize;
-            let y = ofdm.demodulate_symbol(&samples[st..st + fft_size])?;
-            let el = crs_elements(0, s.slot, s.l, cell_id, 6, cp)?;
-            let est: Vec<Complex32> = el.iter().map(|e| y[e.k] * e.value.conj()).collect();
-            for w in est.windows(2) {
-                cross += w[0] * w[1].conj();
-                power += 0.5 * (w[0].norm_sqr() + w[1].norm_sqr()) as f64;
-                pairs += 1;
+    CrsSymbols::new(samples, frame_start, drift, fft_size, duplex, cp)?.presence(
+        cell_id,
+        0,
+        p_false_alarm,
+    )
+}
+
+/// The always-downlink CRS symbols of a stretch, demodulated once so that many cell
+/// identities (and both half-frame timings) can be tested on them: the CRS is a test of the
+/// identity in its own right, with far more pilots than the 62 SSS subcarriers.
+#[derive(Debug, Clone)]
+pub struct CrsSymbols {
+    /// (slot within its frame, symbol, subcarriers of the central 6 RB) per symbol read.
+    grids: Vec<(usize, usize, Vec<Complex32>)>,
+    /// Symbols read in the fullest frame.
+    per_frame: usize,
+    cp: CyclicPrefix,
+}
+
+impl CrsSymbols {
+    /// Demodulates the symbols that [`crs_presence`] reads.
+    pub fn new(
+        samples: &[Complex32],
+        frame_start: i64,
+        drift: f64,
+        fft_size: usize,
+        duplex: DuplexMode,
+        cp: CyclicPrefix,
+    ) -> Result<Self, LteError> {
+        let ofdm = Ofdm::new(fft_size, 6, cp)?;
+        let backoff = (ofdm.cp_len(1) / 4) as i64;
+        let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
+        let symbols = downlink_crs_symbols(duplex, cp);
+        let mut grids = Vec::new();
+        let mut per_frame = 0usize;
+        let frames = (samples.len() as f64 / frame).ceil() as i64 + 1;
+        for m in -1..frames {
+            let f0 = frame_start as f64 + m as f64 * frame;
+            let mut this_frame = 0usize;
+            for s in &symbols {
+                let start = (f0
+                    + (s.slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(s.l)) as f64)
+                    .round() as i64
+                    - backoff;
+                if start < 0 || start as usize + fft_size > samples.len() {
+                    continue;
+                }
+                let st = start as usize;
+                let y = ofdm.demodulate_symbol(&samples[st..st + fft_size])?;
+                grids.push((s.slot, s.l, y));
                 this_frame += 1;
             }
+            per_frame = per_frame.max(this_frame);
         }
-        per_frame = per_frame.max(this_frame);
+        Ok(Self {
+            grids,
+            per_frame,
+            cp,
+        })
     }
-    let coherence = if power > 0.0 {
-        cross.norm() as f64 / power
-    } else {
-        0.0
-    };
-    let threshold = if per_frame > 0 {
-        ((1.0 / p_false_alarm.clamp(1e-300, 1.0)).ln() / per_frame as f64).sqrt()
-    } else {
-        f64::INFINITY
-    };
-    Ok(CrsPresence {
-        coherence,
-        pairs,
-        pairs_per_frame: per_frame,
-        threshold,
-    })
+
+    /// [`CrsPresence`] of `cell_id` with the frame taken to start `slot_shift` slots after
+    /// the one the symbols were read from (10: the other half-frame timing).
+    pub fn presence(
+        &self,
+        cell_id: u16,
+        slot_shift: usize,
+        p_false_alarm: f64,
+    ) -> Result<CrsPresence, LteError> {
+        let (mut cross, mut power, mut pairs) = (Complex32::new(0.0, 0.0), 0.0f64, 0usize);
+        // Pilots per symbol, and the pilot values per (slot, symbol), computed once.
+        let mut refs: Vec<((usize, usize), Vec<crate::crs::CrsElement>)> = Vec::new();
+        for (slot, l, y) in &self.grids {
+            let slot = (slot + slot_shift) % 20;
+            let el = match refs.iter().position(|(key, _)| *key == (slot, *l)) {
+                Some(i) => &refs[i].1,
+                None => {
+                    refs.push(((slot, *l), crs_elements(0, slot, *l, cell_id, 6, self.cp)?));
+                    &refs[refs.len() - 1].1
+                }
+            };
+            let mut prev: Option<Complex32> = None;
+            for e in el {
+                let h = y[e.k] * e.value.conj();
+                if let Some(q) = prev {
+                    cross += q * h.conj();
+                    power += 0.5 * (q.norm_sqr() + h.norm_sqr()) as f64;
+                    pairs += 1;
+                }
+                prev = Some(h);
+            }
+        }
+        let pairs_per_frame = if self.grids.is_empty() {
+            0
+        } else {
+            self.per_frame * (pairs / self.grids.len())
+        };
+        let coherence = if power > 0.0 {
+            cross.norm() as f64 / power
+        } else {
+            0.0
+        };
+        let threshold = if pairs_per_frame > 0 {
+            ((1.0 / p_false_alarm.clamp(1e-300, 1.0)).ln() / pairs_per_frame as f64).sqrt()
+        } else {
+            f64::INFINITY
+        };
+        Ok(CrsPresence {
+            coherence,
+            pairs,
+            pairs_per_frame,
+            threshold,
+        })
+    }
 }

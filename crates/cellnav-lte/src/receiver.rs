@@ -454,9 +454,14 @@ impl LteReceiver {
             None => full || last,
             Some(prev) => {
                 let missing = self.cells_missing();
-                // Without a cell, slide by a frame; with one, retry neighbours now and then.
+                // Without a cell, slide by a frame (by the whole stretch for the scan, which
+                // combines all of it); with one, retry neighbours now and then.
                 let interval = if self.none_tracked() {
-                    self.frame_len()
+                    if self.cfg.scan {
+                        search_len
+                    } else {
+                        self.frame_len()
+                    }
                 } else {
                     ((self.cfg.research_interval_s * self.rate_hz) as usize).max(search_len)
                 };
@@ -527,16 +532,7 @@ impl LteReceiver {
                 .iter()
                 .enumerate()
                 .filter(|(_, c)| c.status.tracking && c.epochs > 0)
-                .map(|(i, c)| {
-                    (
-                        i,
-                        SyncInterferer::new(
-                            &c.status.cell,
-                            c.tracker.frame_start_s(),
-                            c.tracker.doppler_hz(),
-                        ),
-                    )
-                })
+                .map(|(i, c)| (i, c.tracker.as_interferer()))
                 .collect()
         })
     }

@@ -11,7 +11,13 @@
 //!    oscillator (every rtl-sdr, HackRF, USRP) sees a carrier offset `f` together with a
 //!    sampling-rate error `epsilon = -f / f_c` (tens of ppm for a dongle without a TCXO,
 //!    58 samples over a second at 1.92 Msps), so for each offset hypothesis the lag of stream
-//!    sample `n` is `n (1 + f / f_c)` modulo the half frame.
+//!    sample `n` is `n (1 + f / f_c)` modulo the half frame. Only the oscillator's part of
+//!    the offset goes with the sampling error: a user tuned 100 kHz beside a carrier (LTE
+//!    carriers sit on a 100 kHz raster, TS 36.101 §5.7.3) sees `f = R - epsilon f_c` with `R` a
+//!    multiple of 100 kHz minus the tuning, so each offset is tried with every raster offset
+//!    `R` that leaves an oscillator error within `max_clock_ppm`. Once one cell is found (or
+//!    a tracked one is given), the receiver's crystal is known and every later search uses
+//!    its sampling error alone.
 //! 2. **A threshold from a stated false-alarm probability.** With noise alone each half frame
 //!    adds an independent, exponentially distributed metric, so the sum over `K` half frames,
 //!    divided by its mean, is `Gamma(K, 1)` (the mean is measured as the median of every lag
@@ -26,7 +32,12 @@
 //! 4. **Carrier offset** from the finest PSS bin (a 250 Hz search around the coarse one), the
 //!    SSS-to-PSS phase (unambiguous within +-7 kHz for FDD, +-2.3 kHz for TDD) and the 5 ms
 //!    PSS-to-PSS phase (+-100 Hz), each averaged over the stretch.
-//! 5. **Successive cancellation.** A cell found has its PSS and SSS rebuilt and subtracted
+//! 5. **The CRS as a test of the identity.** The port-0 CRS of the stretch (some 300 pilots
+//!    a frame against the SSS's 62 subcarriers) is tested for every `N_ID^(1)` of the root at
+//!    both half-frame timings; the SSS's choice stands only when no other identity is more
+//!    coherent, and a more coherent one that passes its own threshold (all `2 x 168`
+//!    hypotheses counted) replaces it. A cell the CRS does not confirm is refused.
+//! 6. **Successive cancellation.** A cell found has its PSS and SSS rebuilt and subtracted
 //!    from the stretch ([`crate::sync_cancel`], its frames `10 ms (1 + epsilon)` apart), and the
 //!    search is repeated, over offsets near those of the cells found (eNodeBs hold their
 //!    carrier within 0.05 ppm, TS 36.104 §6.5.1; a vehicle adds at most a few hundred hertz
@@ -36,7 +47,7 @@
 //! its CRS over many subframes or its MIB CRC before reporting it.
 
 use crate::cell_search::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig, CellSearchResult};
-use crate::crs_detect::{CrsPresence, crs_presence};
+use crate::crs_detect::{CrsPresence, CrsSymbols};
 use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, pss_symbols};
 use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
@@ -99,18 +110,43 @@ pub(crate) fn gamma_threshold(k: usize, p: f64) -> f64 {
     hi
 }
 
-/// Sampling-rate error `epsilon` that goes with carrier offset `cfo_hz` at `carrier_hz` when
-/// one crystal makes both (`None`: no carrier known, no drift assumed).
-pub fn sampling_offset(cfo_hz: f64, carrier_hz: Option<f64>) -> f64 {
+/// LTE carriers sit on a 100 kHz raster (TS 36.101 §5.7.3: `F_DL = F_DL_low + 0.1 (N_DL -
+/// N_Offs-DL)` MHz).
+pub const CHANNEL_RASTER_HZ: f64 = 100e3;
+
+/// Sampling-rate error `epsilon` that goes with carrier offset `cfo_hz` at tuned centre
+/// `carrier_hz` when one crystal makes the receiver's oscillator and its sampling clock: the
+/// part of the offset that is not `raster_offset_hz` (the cell's carrier minus the tuned
+/// centre, a choice of the user's tuning) is the oscillator's error `-epsilon f_c` (`None`: no
+/// carrier known, no drift assumed).
+pub fn sampling_offset(cfo_hz: f64, raster_offset_hz: f64, carrier_hz: Option<f64>) -> f64 {
     carrier_hz
         .filter(|f| *f > 0.0)
-        .map_or(0.0, |fc| -cfo_hz / fc)
+        .map_or(0.0, |fc| -(cfo_hz - raster_offset_hz) / fc)
 }
 
-/// One accumulated PSS hypothesis: root, offset and the summed metric per reference lag.
+/// The carrier-minus-tuning offsets `R - f_c` (R on the 100 kHz raster) that leave an
+/// oscillator error within `max_ppm` for a cell seen at offset `cfo_hz`; `[0]` without a
+/// carrier frequency.
+fn raster_offsets(cfo_hz: f64, carrier_hz: Option<f64>, max_ppm: f64) -> Vec<f64> {
+    let Some(fc) = carrier_hz.filter(|f| *f > 0.0) else {
+        return vec![0.0];
+    };
+    let reach = max_ppm * 1e-6 * fc;
+    let lo = ((fc + cfo_hz - reach) / CHANNEL_RASTER_HZ).ceil() as i64;
+    let hi = ((fc + cfo_hz + reach) / CHANNEL_RASTER_HZ).floor() as i64;
+    (lo..=hi)
+        .map(|r| r as f64 * CHANNEL_RASTER_HZ - fc)
+        .collect()
+}
+
+/// One accumulated PSS hypothesis: root, offset, the raster offset that sets its sampling
+/// offset, and the summed metric per reference lag.
 struct PssMap {
     n_id_2: u8,
     cfo_hz: f64,
+    raster_offset_hz: f64,
+    drift: f64,
     acc: Vec<f32>,
 }
 
@@ -119,8 +155,14 @@ struct PssMap {
 struct Candidate {
     n_id_2: u8,
     cfo_hz: f64,
+    /// The cell's carrier minus the tuned centre (see [`sampling_offset`]).
+    raster_offset_hz: f64,
+    /// Sampling-rate error of the hypothesis.
+    drift: f64,
     /// Reference lag (stream sample of the first half frame's PSS, drift removed).
     lag: usize,
+    /// Fraction of a sample to add to `lag` (parabola through the peak and its neighbours).
+    lag_frac: f64,
     /// Accumulated metric over its floor (`Gamma(K, 1)` for noise).
     score: f64,
 }
@@ -156,13 +198,19 @@ impl PssCorrelator {
     }
 
     /// Step 1 over the whole half frames of `x` for `roots` x `cfos` (multiples of
-    /// [`BIN_HZ`]); returns the maps and the number of half frames `K`.
+    /// [`BIN_HZ`]) x the raster offsets of each (an oscillator error within `max_ppm`), or,
+    /// once the receiver's sampling offset `crystal` is known (from a cell found or tracked:
+    /// one crystal clocks the receiver, and a cell's own frequency error is within 0.05 ppm,
+    /// TS 36.104 §6.5.1), that one hypothesis per offset; returns the maps and the number of
+    /// half frames `K`.
     fn accumulate(
         &self,
         x: &[Complex32],
         roots: &[u8],
         cfos: &[f64],
         carrier_hz: Option<f64>,
+        max_ppm: f64,
+        crystal: Option<f64>,
     ) -> (Vec<PssMap>, usize) {
         let k = x.len().saturating_sub(ACQ_FFT) / HALF_FRAME;
         let lags = k * HALF_FRAME;
@@ -170,22 +218,31 @@ impl PssCorrelator {
         for (i, v) in x.iter().enumerate() {
             cum[i + 1] = cum[i] + v.norm_sqr() as f64;
         }
-        let mut maps: Vec<(PssMap, i64, f64)> = Vec::new();
+        // One correlation per (root, bin), accumulated into one map per raster offset.
+        let mut groups: Vec<(u8, i64, Vec<PssMap>)> = Vec::new();
         for &r in roots {
             for &f in cfos {
-                maps.push((
-                    PssMap {
+                let rasters = match (crystal, carrier_hz.filter(|fc| *fc > 0.0)) {
+                    (Some(e), Some(fc)) => vec![f + e * fc],
+                    _ => raster_offsets(f, carrier_hz, max_ppm),
+                };
+                let maps = rasters
+                    .into_iter()
+                    .map(|raster| PssMap {
                         n_id_2: r,
                         cfo_hz: f,
+                        raster_offset_hz: raster,
+                        drift: sampling_offset(f, raster, carrier_hz),
                         acc: vec![0.0; HALF_FRAME],
-                    },
-                    (f / BIN_HZ).round() as i64,
-                    1.0 - sampling_offset(f, carrier_hz),
-                ));
+                    })
+                    .collect();
+                groups.push((r, (f / BIN_HZ).round() as i64, maps));
             }
         }
         let mut spec = vec![Complex32::new(0.0, 0.0); BLOCK];
         let mut prod = vec![Complex32::new(0.0, 0.0); BLOCK];
+        let mut metric = vec![0.0f32; HOP];
+        let mut inv_energy = vec![0.0f32; HOP];
         let mut scratch = vec![
             Complex32::new(0.0, 0.0);
             self.fwd
@@ -199,8 +256,14 @@ impl PssCorrelator {
             spec.fill(Complex32::new(0.0, 0.0));
             spec[..end - s].copy_from_slice(&x[s..end]);
             self.fwd.process_with_scratch(&mut spec, &mut scratch);
-            for (map, q, scale) in maps.iter_mut() {
-                let (t, e_t) = &self.templates[map.n_id_2 as usize];
+            let valid = HOP.min(lags - s);
+            // 1 / E_r(n), shared by every root and offset (zero for an empty window).
+            for (m, w) in inv_energy.iter_mut().enumerate().take(valid) {
+                let e_r = cum[s + m + ACQ_FFT] - cum[s + m];
+                *w = if e_r > 0.0 { (norm / e_r) as f32 } else { 0.0 };
+            }
+            for (root, q, maps) in groups.iter_mut() {
+                let (t, e_t) = &self.templates[*root as usize];
                 // Mixing by -f is X(k + q).
                 let q = q.rem_euclid(BLOCK as i64) as usize;
                 let (head, tail) = spec.split_at(q);
@@ -208,23 +271,53 @@ impl PssCorrelator {
                     *p = xv * tv;
                 }
                 self.inv.process_with_scratch(&mut prod, &mut scratch);
-                for (m, c) in prod.iter().take(HOP).enumerate() {
-                    let n = s + m;
-                    if n >= lags {
-                        break;
-                    }
-                    let e_r = cum[n + ACQ_FFT] - cum[n];
-                    if e_r <= 0.0 {
-                        continue;
-                    }
-                    let metric = c.norm_sqr() as f64 * norm / (e_t * e_r);
-                    let r = ((n as f64 * *scale).round() as usize) % HALF_FRAME;
-                    map.acc[r] += metric as f32;
+                let inv_e_t = (1.0 / e_t) as f32;
+                for ((out, c), w) in metric.iter_mut().zip(&prod).zip(&inv_energy).take(valid) {
+                    *out = c.norm_sqr() * w * inv_e_t;
+                }
+                for map in maps.iter_mut() {
+                    accumulate_block(&mut map.acc, &metric[..valid], s, 1.0 - map.drift);
                 }
             }
             s += HOP;
         }
-        (maps.into_iter().map(|(m, _, _)| m).collect(), k)
+        (groups.into_iter().flat_map(|(_, _, m)| m).collect(), k)
+    }
+}
+
+/// Adds the metrics of stream samples `s .. s + metric.len()` to `acc` at their reference
+/// lags `round(n scale) mod HALF_FRAME`. Within a block of `HOP` lags `round(n scale) - n`
+/// changes by at most one (`|1 - scale|` is below 1e-3), so the block is added as at most two
+/// contiguous runs (and their wraps), not lag by lag.
+fn accumulate_block(acc: &mut [f32], metric: &[f32], s: usize, scale: f64) {
+    let shift = |n: usize| (n as f64 * scale).round() as i64 - n as i64;
+    let mut m = 0;
+    while m < metric.len() {
+        let d = shift(s + m);
+        // The end of the run with this shift (binary search: the shift is monotonic).
+        let (mut lo, mut hi) = (m, metric.len());
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if shift(s + mid) == d {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let start = (s as i64 + m as i64 + d).rem_euclid(HALF_FRAME as i64) as usize;
+        add_wrapped(acc, &metric[m..hi], start);
+        m = hi;
+    }
+}
+
+/// `acc[(start + i) mod len] += v[i]`.
+fn add_wrapped(acc: &mut [f32], v: &[f32], start: usize) {
+    let first = (acc.len() - start).min(v.len());
+    for (a, b) in acc[start..start + first].iter_mut().zip(&v[..first]) {
+        *a += b;
+    }
+    for (a, b) in acc.iter_mut().zip(&v[first..]) {
+        *a += b;
     }
 }
 
@@ -250,10 +343,23 @@ fn candidates(maps: &[PssMap], k: usize, p_false_alarm: f64) -> Vec<Candidate> {
             let local_max = (1..=PEAK_REACH)
                 .all(|d| map.acc[(lag + d) % n] <= v && map.acc[(lag + n - d) % n] < v);
             if local_max {
+                let (a, c) = (
+                    map.acc[(lag + n - 1) % n] as f64,
+                    map.acc[(lag + 1) % n] as f64,
+                );
+                let den = a - 2.0 * v as f64 + c;
+                let lag_frac = if den < 0.0 {
+                    (0.5 * (a - c) / den).clamp(-0.5, 0.5)
+                } else {
+                    0.0
+                };
                 out.push(Candidate {
                     n_id_2: map.n_id_2,
                     cfo_hz: map.cfo_hz,
+                    raster_offset_hz: map.raster_offset_hz,
+                    drift: map.drift,
                     lag,
+                    lag_frac,
                     score,
                 });
             }
@@ -261,10 +367,15 @@ fn candidates(maps: &[PssMap], k: usize, p_false_alarm: f64) -> Vec<Candidate> {
     }
     out.sort_by(|a, b| b.score.total_cmp(&a.score));
     let mut kept: Vec<Candidate> = Vec::new();
+    // A stronger peak of the same root near the same offset is the same cell; under another
+    // sampling-offset hypothesis its peak sits up to the drift difference over the stretch
+    // away (and smeared), so that much lag counts as the same peak too.
+    let stretch = (k * HALF_FRAME) as f64;
     for c in out {
         let same = kept.iter().any(|q| {
+            let reach = PEAK_REACH + ((q.drift - c.drift).abs() * stretch).ceil() as usize;
             q.n_id_2 == c.n_id_2
-                && half_frame_distance(q.lag, c.lag) <= PEAK_REACH
+                && half_frame_distance(q.lag, c.lag) <= reach
                 && (q.cfo_hz - c.cfo_hz).abs() <= 1.5 * BIN_HZ * 2.0
         });
         if !same {
@@ -283,13 +394,8 @@ fn demod(x: &[Complex32], n: usize, f_hz: f64, ofdm: &Ofdm) -> Option<Vec<Comple
 
 /// Stream positions (1.92 Msps) of the PSS useful starts of candidate `c`, one per half frame
 /// `j = 0, 1, ...`, that lie in `x` with room for an SSS `reach` samples before.
-fn pss_positions(
-    c: &Candidate,
-    len: usize,
-    carrier_hz: Option<f64>,
-    reach: usize,
-) -> Vec<(usize, usize)> {
-    let scale = 1.0 - sampling_offset(c.cfo_hz, carrier_hz);
+fn pss_positions(c: &Candidate, len: usize, reach: usize) -> Vec<(usize, usize)> {
+    let scale = 1.0 - c.drift;
     (0..)
         .map(|j| {
             (
@@ -317,7 +423,6 @@ fn sss_test(
     x: &[Complex32],
     c: &Candidate,
     n_id_1s: &[u16],
-    carrier_hz: Option<f64>,
     ofdm: &Ofdm,
 ) -> Result<Option<SssBest>, LteError> {
     let d = pss_sequence(c.n_id_2)?;
@@ -329,7 +434,7 @@ fn sss_test(
         }
     }
     let reach = hyps.iter().map(|h| h.offset).max().unwrap_or(0);
-    let positions = pss_positions(c, x.len(), carrier_hz, reach);
+    let positions = pss_positions(c, x.len(), reach);
     let k = positions.len();
     if k == 0 {
         return Ok(None);
@@ -400,13 +505,13 @@ fn refine_cfo(
     x: &[Complex32],
     c: &Candidate,
     sss: &SssBest,
-    carrier_hz: Option<f64>,
+    known_cfos: &[f64],
     ofdm: &Ofdm,
 ) -> Result<f64, LteError> {
     let (_, n_id_1, first, duplex, cp, _) = *sss;
     let timing = FrameTiming::new(ACQ_FFT, cp)?;
     let off = timing.sss_to_pss(duplex);
-    let positions = pss_positions(c, x.len(), carrier_hz, off);
+    let positions = pss_positions(c, x.len(), off);
     let ofdm_cp = Ofdm::new(ACQ_FFT, 6, cp)?;
     let sss_time = |sf: SssSubframe| -> Result<Vec<Complex32>, LteError> {
         let mut g = vec![Complex32::new(0.0, 0.0); 72];
@@ -438,11 +543,28 @@ fn refine_cfo(
     // (b) The CRS of slots 0 and 1 (and 10 and 11), 0.5 ms apart on the same subcarriers.
     let pss_sym = pss_symbols(duplex, cp)[if first == SssSubframe::Zero { 0 } else { 1 }];
     let frame_start = c.lag as f64 - timing.useful_start(pss_sym) as f64;
-    let drift = sampling_offset(c.cfo_hz, carrier_hz);
+    let drift = c.drift;
     let f2 = match crs_slot_phase(x, frame_start, drift, n_id_1 * 3 + c.n_id_2 as u16, cp, f1)? {
         Some(d) => f1 + d,
         None => f1,
     };
+    // The slot-to-slot phase repeats every 1 / 0.5 ms: with cells of the network found
+    // already (their carriers within 0.05 ppm of each other, TS 36.104 §6.5.1), the repeat
+    // nearest to one of theirs; otherwise the one nearest (a).
+    let period = ACQ_RATE_HZ / (ofdm.slot_len() as f64 * (1.0 + drift));
+    let f2 = (-3..=3)
+        .map(|m| f2 + m as f64 * period)
+        .min_by(|a, b| {
+            let dist = |f: f64| {
+                known_cfos
+                    .iter()
+                    .map(|k| (f - k).abs())
+                    .fold(f64::INFINITY, f64::min)
+            };
+            dist(*a).total_cmp(&dist(*b))
+        })
+        .filter(|_| !known_cfos.is_empty())
+        .unwrap_or(f2);
     // (c) PSS to PSS (phases referred to stream sample 0: the residual alone turns them).
     let d = pss_sequence(c.n_id_2)?;
     let h: Vec<(usize, Complex64)> = positions
@@ -460,8 +582,7 @@ fn refine_cfo(
     if s.norm() == 0.0 {
         return Ok(f2);
     }
-    let scale = 1.0 - sampling_offset(c.cfo_hz, carrier_hz);
-    let dt = HALF_FRAME as f64 / scale / ACQ_RATE_HZ;
+    let dt = HALF_FRAME as f64 / (1.0 - c.drift) / ACQ_RATE_HZ;
     Ok(f2 + s.arg() / (2.0 * PI * dt))
 }
 
@@ -613,7 +734,18 @@ pub fn scan_cells(
         } else {
             near(&known_cfos, cfg.neighbour_cfo_hz, step)
         };
-        let (maps, k) = correlator.accumulate(&x, &roots, &cfos, ctx.carrier_hz);
+        let crystal = cancel
+            .first()
+            .map(|c| c.drift)
+            .or(found.first().map(|f| f.sampling_offset_ppm * 1e-6));
+        let (maps, k) = correlator.accumulate(
+            &x,
+            &roots,
+            &cfos,
+            ctx.carrier_hz,
+            cfg.max_clock_ppm,
+            crystal,
+        );
         let cands = candidates(&maps, k, cfg.p_false_alarm);
         let mut hit = None;
         for c in cands.iter().take(cfg.candidates.max(1)) {
@@ -628,18 +760,23 @@ pub fn scan_cells(
             {
                 continue;
             }
+            // Cells found already are not found again (a residue of their PSS, cancelled,
+            // can still pass at another lag or offset).
             let ids: Vec<u16> = match ctx.only {
                 Some(ids) => ids
                     .iter()
                     .filter(|&&p| (p % 3) as u8 == c.n_id_2)
                     .map(|&p| p / 3)
-                    .collect(),
+                    .collect::<Vec<u16>>(),
                 None => (0..168).collect(),
-            };
+            }
+            .into_iter()
+            .filter(|&n1| !found.iter().any(|f| f.cell_id == 3 * n1 + c.n_id_2 as u16))
+            .collect();
             if ids.is_empty() {
                 continue;
             }
-            let Some(best) = sss_test(&x, c, &ids, ctx.carrier_hz, &ofdm)? else {
+            let Some(best) = sss_test(&x, c, &ids, &ofdm)? else {
                 continue;
             };
             // Every hypothesis of every candidate tried counts against the false alarms.
@@ -648,7 +785,7 @@ pub fn scan_cells(
             if best.0 <= threshold {
                 continue;
             }
-            let cfo_hz = refine_cfo(&x, c, &best, ctx.carrier_hz, &ofdm)?;
+            let cfo_hz = refine_cfo(&x, c, &best, &known_cfos, &ofdm)?;
             let cell = result(
                 samples,
                 fft_size,
@@ -659,30 +796,25 @@ pub fn scan_cells(
                 ctx.carrier_hz,
             )?;
             // Confirmed by its CRS over the stretch (at 1.92 Msps), or refused.
-            let y = crate::cfo::mix(&x, -cfo_hz, ACQ_RATE_HZ);
-            let presence = crs_presence(
-                &y,
-                cell.frame_start.div_euclid(ratio as i64),
-                cell.sampling_offset_ppm * 1e-6,
-                ACQ_FFT,
-                cell.cell_id,
-                cell.duplex,
-                cell.cp,
-                cfg.p_false_alarm,
-            )?;
-            if presence.confirmed() {
-                hit = Some(cell);
+            let (cell, presence) =
+                crs_identify(&x, samples, fft_size, c, &best, threshold, cell, cfg, ctx)?;
+            // (An identity found already is a residue of that cell, not a new one.)
+            if presence.confirmed() && !found.iter().any(|f| f.cell_id == cell.cell_id) {
+                hit = Some((cell, c.lag_frac));
                 break;
             }
             refused.push((c.n_id_2, c.lag));
             rejected.push((cell, presence));
         }
-        let Some(cell) = hit else {
+        let Some((cell, frac)) = hit else {
             break;
         };
         let cfo_hz = cell.cfo_hz;
-        let interferer = SyncInterferer::new(&cell, cell.frame_start as f64 / fs, cfo_hz)
-            .with_drift(sampling_offset(cfo_hz, ctx.carrier_hz));
+        // Cancelled at the fractional timing of its PSS peak: a regressor a sample off takes
+        // out little of the symbol.
+        let frame_start_s = (cell.frame_start as f64 + frac * ratio as f64) / fs;
+        let interferer = SyncInterferer::new(&cell, frame_start_s, cfo_hz)
+            .with_drift(cell.sampling_offset_ppm * 1e-6);
         SyncCanceller::new(ACQ_FFT, std::slice::from_ref(&interferer))?.cancel(&mut x, 0)?;
         known_cfos.push(cfo_hz);
         found.push(cell);
@@ -691,6 +823,97 @@ pub fn scan_cells(
         cells: found,
         rejected,
     })
+}
+
+/// Step 5: the CRS of the stretch as a test of the identity. The SSS chose `cell`'s
+/// `N_ID^(1)` from 62 subcarriers per half frame, where the SSS of the other cells of the
+/// site (same `N_ID^(1)`, other roots) and of same-root cells leave deterministic residues;
+/// the port-0 CRS has some 300 pilots per frame. Every `N_ID^(1)` of the root is tried at both
+/// half-frame timings: when another identity's CRS is more coherent than the SSS's choice and
+/// passes a threshold that counts all `2 x 168` hypotheses, and whose own SSS passes, the
+/// cell is that identity; otherwise a more coherent rival leaves the choice refused.
+#[allow(clippy::too_many_arguments)]
+fn crs_identify(
+    x: &[Complex32],
+    samples: &[Complex32],
+    fft_size: usize,
+    c: &Candidate,
+    best: &SssBest,
+    threshold: f64,
+    cell: CellSearchResult,
+    cfg: &CellSearchConfig,
+    ctx: &ScanContext<'_>,
+) -> Result<(CellSearchResult, CrsPresence), LteError> {
+    let ratio = fft_size / ACQ_FFT;
+    let y = crate::cfo::mix(x, -cell.cfo_hz, ACQ_RATE_HZ);
+    let symbols = CrsSymbols::new(
+        &y,
+        cell.frame_start.div_euclid(ratio as i64),
+        cell.sampling_offset_ppm * 1e-6,
+        ACQ_FFT,
+        cell.duplex,
+        cell.cp,
+    )?;
+    let chosen = symbols.presence(cell.cell_id, 0, cfg.p_false_alarm)?;
+    let ids: Vec<u16> = match ctx.only {
+        Some(ids) => ids
+            .iter()
+            .filter(|&&p| p % 3 == c.n_id_2 as u16)
+            .map(|&p| p / 3)
+            .collect(),
+        None => (0..168).collect(),
+    };
+    let hypotheses = (2 * ids.len()) as f64;
+    let mut rival: Option<(u16, usize, CrsPresence)> = None;
+    for &n1 in &ids {
+        for shift in [0usize, 10] {
+            if n1 == cell.n_id_1 && shift == 0 {
+                continue;
+            }
+            let pr = symbols.presence(
+                3 * n1 + c.n_id_2 as u16,
+                shift,
+                cfg.p_false_alarm / hypotheses,
+            )?;
+            if rival.is_none_or(|r| pr.coherence > r.2.coherence) {
+                rival = Some((n1, shift, pr));
+            }
+        }
+    }
+    let Some((n1, shift, pr)) = rival.filter(|r| r.2.coherence > chosen.coherence) else {
+        return Ok((cell, chosen));
+    };
+    // Refused, the rival's coherence the bar the choice did not clear.
+    let refused = CrsPresence {
+        threshold: chosen.threshold.max(pr.coherence),
+        ..chosen
+    };
+    if !pr.confirmed() {
+        // Neither identity stands out.
+        return Ok((cell, refused));
+    }
+    // Its own SSS must stand too (one hypothesis now: the CRS chose it).
+    let ofdm = Ofdm::new(ACQ_FFT, 6, CyclicPrefix::Normal)?;
+    let score = sss_test(x, c, &[n1], &ofdm)?.map_or(0.0, |b| b.0);
+    if score <= gamma_threshold(best.5, cfg.p_false_alarm) {
+        return Ok((cell, refused));
+    }
+    let first = match (best.2, shift) {
+        (sf, 0) => sf,
+        (SssSubframe::Zero, _) => SssSubframe::Five,
+        (SssSubframe::Five, _) => SssSubframe::Zero,
+    };
+    let (_, _, _, duplex, cp, k) = *best;
+    let cell = result(
+        samples,
+        fft_size,
+        c,
+        &(score, n1, first, duplex, cp, k),
+        threshold,
+        cell.cfo_hz,
+        ctx.carrier_hz,
+    )?;
+    Ok((cell, pr))
 }
 
 /// What [`scan_cells`] found.
@@ -765,13 +988,28 @@ fn result(
         sss_metric: score / (62.0 * k.max(1) as f64),
         sss_threshold: threshold / (62.0 * k.max(1) as f64),
         half_frames: k,
-        sampling_offset_ppm: sampling_offset(cfo_hz, carrier_hz) * 1e6,
+        raster_offset_hz: c.raster_offset_hz,
+        sampling_offset_ppm: sampling_offset(cfo_hz, c.raster_offset_hz, carrier_hz) * 1e6,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn block_accumulation_matches_lag_by_lag() {
+        for &(s, scale) in &[(0usize, 1.0), (9000, 1.0 - 34e-6), (383_360, 1.0 + 73e-6)] {
+            let metric: Vec<f32> = (0..HOP).map(|i| (i as f32).sin() + 2.0).collect();
+            let mut fast = vec![0.0f32; HALF_FRAME];
+            accumulate_block(&mut fast, &metric, s, scale);
+            let mut slow = vec![0.0f32; HALF_FRAME];
+            for (m, &v) in metric.iter().enumerate() {
+                slow[((s + m) as f64 * scale).round() as usize % HALF_FRAME] += v;
+            }
+            assert_eq!(fast, slow, "s {s} scale {scale}");
+        }
+    }
 
     #[test]
     fn gamma_survival_matches_closed_forms() {

@@ -155,6 +155,9 @@ pub struct SssTracker {
     n_id_2: u8,
     duplex: DuplexMode,
     cp: CyclicPrefix,
+    /// The cell's carrier minus the tuned centre ([`CellSearchResult::raster_offset_hz`]):
+    /// not part of the oscillator error that carries the code.
+    raster_offset_hz: f64,
 }
 
 /// The SSS window start (stream sample) for an SSS whose useful part starts at `t_sss` with
@@ -320,6 +323,7 @@ impl SssTracker {
             n_id_2: cell.n_id_2,
             duplex: cell.duplex,
             cp: cell.cp,
+            raster_offset_hz: cell.raster_offset_hz,
         })
     }
 
@@ -332,7 +336,11 @@ impl SssTracker {
             cp: self.cp,
             frame_start_s: self.frame_start_s,
             doppler_hz: self.doppler_hz,
-            drift: crate::scan::sampling_offset(self.doppler_hz, self.cfg.carrier_hz),
+            drift: crate::scan::sampling_offset(
+                self.doppler_hz,
+                self.raster_offset_hz,
+                self.cfg.carrier_hz,
+            ),
         }
     }
 
@@ -503,8 +511,10 @@ impl SssTracker {
         };
         let v_dll = self.dll.update(e_dll);
         let used = self.frame_start_s;
+        // The code moves with the oscillator's error and the motion, not with the offset the
+        // tuning put between the centre and the cell's carrier.
         let aiding_doppler = if self.cfg.carrier_hz.is_some() {
-            self.doppler_hz
+            self.doppler_hz - self.raster_offset_hz
         } else {
             0.0
         };
