@@ -52,6 +52,48 @@ pub enum RxCommand {
     /// LTE (chapter Section 6): every cell in the recording (and configured neighbours), its
     /// MIB, C/N0, Doppler, and pseudoranges.
     Lte(RxLteArgs),
+    /// The LTE receiver over every capture of a folder with a `known-cells.csv`: per capture
+    /// and in total, the known cells found and missed, cells confirmed that the list lacks,
+    /// carrier-offset errors, C/N0, and the static-receiver sigma check.
+    LteReport(RxLteReportArgs),
+}
+
+/// The LTE receiver's settings shared by `rx lte` and `rx lte-report`.
+#[derive(Debug, Args)]
+pub struct LteReceiverArgs {
+    /// Carrier offsets searched: +-HZ (an rtl-sdr without a TCXO is tens of ppm off).
+    #[arg(long, default_value_t = 200e3, value_name = "HZ")]
+    pub max_cfo: f64,
+    /// Stretch of the recording whose 5 ms half frames are combined in each search (s).
+    #[arg(long, default_value_t = 0.2, value_name = "S")]
+    pub search_time: f64,
+    /// False-alarm probability of each search (sets the PSS, SSS and CRS thresholds).
+    #[arg(long, default_value_t = 1e-3, value_name = "P")]
+    pub false_alarm: f64,
+    /// Pseudorange rate (Hz, at most one per 10 ms frame: 100).
+    #[arg(long, default_value_t = 10.0)]
+    pub rate: f64,
+    /// DLL noise bandwidth (Hz; the chapter's static-receiver 0.001).
+    #[arg(long, default_value_t = 0.001)]
+    pub dll_bandwidth: f64,
+}
+
+/// `cellnav rx lte-report DIR`.
+#[derive(Debug, Args)]
+pub struct RxLteReportArgs {
+    /// Folder with SigMF captures and `known-cells.csv` (columns
+    /// `file,pci,duplex,ports,n_rb,carrier_offset_hz`).
+    #[arg(value_name = "DIR", default_value = "../shared/data/lte/rtlsdr")]
+    pub dir: PathBuf,
+    /// The receiver's search and loops.
+    #[command(flatten)]
+    pub receiver: LteReceiverArgs,
+    /// No per-capture timing lines on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// One JSON document instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `cellnav rx lte INPUT`.
@@ -76,27 +118,15 @@ pub struct RxLteArgs {
     /// is searched for and reported only when found and confirmed.
     #[arg(long, value_delimiter = ',', value_name = "PCI,...")]
     pub neighbours: Vec<u16>,
-    /// Carrier offsets searched: +-HZ (an rtl-sdr without a TCXO is tens of ppm off).
-    #[arg(long, default_value_t = 200e3, value_name = "HZ")]
-    pub max_cfo: f64,
-    /// Stretch of the recording whose 5 ms half frames are combined in each search (s).
-    #[arg(long, default_value_t = 0.2, value_name = "S")]
-    pub search_time: f64,
-    /// False-alarm probability of each search (sets the PSS, SSS and CRS thresholds).
-    #[arg(long, default_value_t = 1e-3, value_name = "P")]
-    pub false_alarm: f64,
+    /// The receiver's search and loops.
+    #[command(flatten)]
+    pub receiver: LteReceiverArgs,
     /// Write the pseudoranges to this file.
     #[arg(long, value_name = "FILE")]
     pub out: Option<PathBuf>,
     /// Format of `--out`.
     #[arg(long, value_enum, default_value_t = RxOutputFormat::Csv)]
     pub output_format: RxOutputFormat,
-    /// Pseudorange rate (Hz, at most one per 10 ms frame: 100).
-    #[arg(long, default_value_t = 10.0)]
-    pub rate: f64,
-    /// DLL noise bandwidth (Hz; the chapter's static-receiver 0.001).
-    #[arg(long, default_value_t = 0.001)]
-    pub dll_bandwidth: f64,
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,

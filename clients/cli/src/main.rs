@@ -16,6 +16,7 @@ mod recording;
 mod rx_cdma;
 mod rx_lte;
 mod rx_publish;
+mod rx_report;
 mod scenarios_cmd;
 mod sim_cmd;
 #[cfg(test)]
@@ -66,6 +67,9 @@ fn main() -> ExitCode {
         Command::Rx {
             command: RxCommand::Lte(args),
         } => rx_lte::run(args),
+        Command::Rx {
+            command: RxCommand::LteReport(args),
+        } => rx_report::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

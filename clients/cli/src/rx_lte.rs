@@ -21,7 +21,7 @@ use cellnav_lte::tracking::T_SUB_S;
 use cellnav_proto::ids::System;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::cli::{RxLteArgs, RxOutputFormat};
+use crate::cli::{LteReceiverArgs, RxLteArgs, RxOutputFormat};
 use crate::output::{Align, Table, print_stdout};
 use crate::recording::{InputFlags, Recording};
 use crate::rx_publish::{Measurement, Publisher, ReceiverInfo};
@@ -299,6 +299,27 @@ fn progress(visible: bool, total_bytes: u64) -> ProgressBar {
     ProgressBar::with_draw_target(Some(total_bytes), ProgressDrawTarget::stderr()).with_style(style)
 }
 
+/// The receiver of `rx lte` (and `rx lte-report`) for a recording at `rate_hz` tuned to
+/// `center_hz` (0: unknown): a scanner's search, every half frame of the first
+/// `search_time_s` combined, every cell on the carrier, each confirmed by its MIB or CRS.
+pub fn scanner_config(
+    rate_hz: f64,
+    center_hz: f64,
+    s: &LteReceiverArgs,
+    neighbours: &[u16],
+) -> ReceiverConfig {
+    let mut cfg = ReceiverConfig::new(rate_hz);
+    cfg.pseudorange_rate_hz = s.rate;
+    cfg.tracking.dll_bandwidth_hz = s.dll_bandwidth;
+    cfg.tracking.carrier_hz = (center_hz > 0.0).then_some(center_hz);
+    cfg.neighbour_pcis = neighbours.to_vec();
+    cfg.scan = true;
+    cfg.search.max_cfo_hz = s.max_cfo;
+    cfg.search.max_search_s = s.search_time;
+    cfg.search.p_false_alarm = s.false_alarm;
+    cfg
+}
+
 /// Runs the receiver over the recording.
 pub fn run(args: &RxLteArgs) -> Result<()> {
     let rec = Recording::open(&InputFlags {
@@ -315,17 +336,12 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
             d.sample_rate_hz
         );
     }
-    let mut cfg = ReceiverConfig::new(d.sample_rate_hz);
-    cfg.pseudorange_rate_hz = args.rate;
-    cfg.tracking.dll_bandwidth_hz = args.dll_bandwidth;
-    cfg.tracking.carrier_hz = (d.center_frequency_hz > 0.0).then_some(d.center_frequency_hz);
-    cfg.neighbour_pcis = args.neighbours.clone();
-    // A scanner's search: every half frame of the first `search_time` combined, every cell on
-    // the carrier, each confirmed by its MIB or CRS.
-    cfg.scan = true;
-    cfg.search.max_cfo_hz = args.max_cfo;
-    cfg.search.max_search_s = args.search_time;
-    cfg.search.p_false_alarm = args.false_alarm;
+    let cfg = scanner_config(
+        d.sample_rate_hz,
+        d.center_frequency_hz,
+        &args.receiver,
+        &args.neighbours,
+    );
     let mut rx = LteReceiver::new(cfg).context("receiver settings")?;
     if rx.processing_rate_hz() != d.sample_rate_hz {
         eprintln!(
@@ -341,7 +357,7 @@ pub fn run(args: &RxLteArgs) -> Result<()> {
     };
     // One pseudorange per cell every `round(1 / (rate T_frame))` frames (the receiver's
     // rule); the ambiguity is the 10 ms frame.
-    let every = ((1.0 / T_SUB_S) / args.rate).round().max(1.0);
+    let every = ((1.0 / T_SUB_S) / args.receiver.rate).round().max(1.0);
     let mut publisher = Publisher::start(
         &args.publish,
         &rec,
