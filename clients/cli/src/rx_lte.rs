@@ -136,6 +136,12 @@ fn record(
                 confirmation.crs.coherence,
                 confirmation.crs.threshold
             ),
+            ReceiverEvent::Discontinuity { time_s, step_s } => eprintln!(
+                "cellnav: note: the recording steps by {:+.2} us ({:+.1} samples at 1.92 Msps) \
+                 near {time_s:.3} s (samples lost or repeated)",
+                step_s * 1e6,
+                step_s * 1.92e6
+            ),
             ReceiverEvent::CellFound(_)
             | ReceiverEvent::Mib { .. }
             | ReceiverEvent::SystemInformation { .. } => {}

@@ -111,12 +111,14 @@ pub struct CellSearchResult {
     pub sss_threshold: f64,
     /// 5 ms half frames whose PSS/SSS pairs were combined (1 for a single-window search).
     pub half_frames: usize,
-    /// The cell's carrier minus the receiver's tuned centre (Hz, on the 100 kHz channel
-    /// raster): the part of `cfo_hz` that the user's tuning, not the receiver's oscillator,
-    /// put there (0 without a carrier frequency, or when tuned to the cell's carrier).
+    /// The part of `cfo_hz` that does not move the code (Hz): `cfo_hz + epsilon f_c`, what
+    /// the user's tuning put between the centre and the cell's carrier (a multiple of the
+    /// 100 kHz raster away) plus, on a dongle, its tuner's fractional-N step; the rest,
+    /// `-epsilon f_c`, is the crystal's error (0 without a carrier frequency).
     pub raster_offset_hz: f64,
-    /// Sampling-clock offset (ppm) that goes with `cfo_hz` when one crystal drives the
-    /// receiver's oscillator and sampling clock (`-cfo / f_c`; 0 without a carrier frequency).
+    /// Sampling-clock offset `epsilon` (ppm): measured from the PSS timing over the search
+    /// stretch by the scan (`crate::scan`), else `-(cfo - raster) / f_c` when one crystal
+    /// drives the receiver's oscillator and sampling clock (0 without a carrier frequency).
     pub sampling_offset_ppm: f64,
 }
 

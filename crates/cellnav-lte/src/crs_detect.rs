@@ -220,11 +220,44 @@ pub fn crs_presence(
     cp: CyclicPrefix,
     p_false_alarm: f64,
 ) -> Result<CrsPresence, LteError> {
-    CrsSymbols::new(samples, frame_start, drift, fft_size, duplex, cp)?.presence(
+    CrsSymbols::new(samples, frame_start, drift, &[], fft_size, duplex, cp)?.presence(
         cell_id,
         0,
         p_false_alarm,
     )
+}
+
+/// The port-0 CRS of one cell on the central 6 RB in the two CRS symbols (`l = 0`,
+/// `N_symb - 3`) of every slot of a frame.
+#[derive(Debug, Clone)]
+pub struct CrsPilots {
+    cp: CyclicPrefix,
+    late: usize,
+    /// Per slot: the elements of symbol 0, then of symbol `N_symb - 3`.
+    by_slot: Vec<[Vec<crate::crs::CrsElement>; 2]>,
+}
+
+impl CrsPilots {
+    /// The pilots of `cell_id` with cyclic prefix `cp`.
+    pub fn new(cell_id: u16, cp: CyclicPrefix) -> Result<Self, LteError> {
+        let late = cp.symbols_per_slot() - 3;
+        let mut by_slot = Vec::with_capacity(20);
+        for slot in 0..20 {
+            by_slot.push([
+                crs_elements(0, slot, 0, cell_id, 6, cp)?,
+                crs_elements(0, slot, late, cell_id, 6, cp)?,
+            ]);
+        }
+        Ok(Self { cp, late, by_slot })
+    }
+
+    fn at(&self, slot: usize, l: usize) -> &[crate::crs::CrsElement] {
+        match l {
+            0 => &self.by_slot[slot][0],
+            l if l == self.late => &self.by_slot[slot][1],
+            _ => &[],
+        }
+    }
 }
 
 /// The always-downlink CRS symbols of a stretch, demodulated once so that many cell
@@ -240,17 +273,24 @@ pub struct CrsSymbols {
 }
 
 impl CrsSymbols {
-    /// Demodulates the symbols that [`crs_presence`] reads.
+    /// Demodulates the symbols that [`crs_presence`] reads; `steps` (stream sample from
+    /// which it holds, samples added) re-time the stretch across discontinuities of the
+    /// recording (empty for a continuous one).
     pub fn new(
         samples: &[Complex32],
         frame_start: i64,
         drift: f64,
+        steps: &[(f64, f64)],
         fft_size: usize,
         duplex: DuplexMode,
         cp: CyclicPrefix,
     ) -> Result<Self, LteError> {
         let ofdm = Ofdm::new(fft_size, 6, cp)?;
-        let backoff = (ofdm.cp_len(1) / 4) as i64;
+        // Half the prefix: a frame start a few samples late (a same-root neighbour or the
+        // first path of a long channel pulling the PSS peak) or a drift slightly off keeps
+        // every window inside the prefix over the stretch, where a late window takes in the
+        // next symbol.
+        let backoff = (ofdm.cp_len(1) / 2) as i64;
         let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
         let symbols = downlink_crs_symbols(duplex, cp);
         let mut grids = Vec::new();
@@ -260,10 +300,14 @@ impl CrsSymbols {
             let f0 = frame_start as f64 + m as f64 * frame;
             let mut this_frame = 0usize;
             for s in &symbols {
-                let start = (f0
-                    + (s.slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(s.l)) as f64)
-                    .round() as i64
-                    - backoff;
+                let nominal =
+                    f0 + (s.slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(s.l)) as f64;
+                let shift = steps
+                    .iter()
+                    .take_while(|(at, _)| *at <= nominal)
+                    .last()
+                    .map_or(0.0, |s| s.1);
+                let start = (nominal + shift).round() as i64 - backoff;
                 if start < 0 || start as usize + fft_size > samples.len() {
                     continue;
                 }
@@ -289,18 +333,32 @@ impl CrsSymbols {
         slot_shift: usize,
         p_false_alarm: f64,
     ) -> Result<CrsPresence, LteError> {
+        self.presence_of(
+            &CrsPilots::new(cell_id, self.cp)?,
+            slot_shift,
+            p_false_alarm,
+        )
+    }
+
+    /// [`Self::presence`] with the cell's pilots computed already (one [`CrsPilots`] serves
+    /// every stretch and timing tried for the same identity and CP).
+    pub fn presence_of(
+        &self,
+        pilots: &CrsPilots,
+        slot_shift: usize,
+        p_false_alarm: f64,
+    ) -> Result<CrsPresence, LteError> {
+        if pilots.cp != self.cp {
+            return Err(crate::error::invalid(
+                "pilots",
+                format!("{:?}", pilots.cp),
+                "the CP the symbols were read with",
+            ));
+        }
         let (mut cross, mut power, mut pairs) = (Complex32::new(0.0, 0.0), 0.0f64, 0usize);
-        // Pilots per symbol, and the pilot values per (slot, symbol), computed once.
-        let mut refs: Vec<((usize, usize), Vec<crate::crs::CrsElement>)> = Vec::new();
         for (slot, l, y) in &self.grids {
             let slot = (slot + slot_shift) % 20;
-            let el = match refs.iter().position(|(key, _)| *key == (slot, *l)) {
-                Some(i) => &refs[i].1,
-                None => {
-                    refs.push(((slot, *l), crs_elements(0, slot, *l, cell_id, 6, self.cp)?));
-                    &refs[refs.len() - 1].1
-                }
-            };
+            let el = pilots.at(slot, *l);
             let mut prev: Option<Complex32> = None;
             for e in el {
                 let h = y[e.k] * e.value.conj();

@@ -256,6 +256,15 @@ pub enum ReceiverEvent {
         /// Why.
         reason: String,
     },
+    /// The recording lost (positive step) or repeated (negative) samples here, as a cell's
+    /// PSS timing over a search stretch shows it (a dongle's USB overrun): the cells tracked
+    /// across it lose their code lock and are found again.
+    Discontinuity {
+        /// Where, s from the first sample.
+        time_s: f64,
+        /// The step of the sample stream's timing, s.
+        step_s: f64,
+    },
     /// A pseudorange.
     Pseudorange(PseudorangeEpoch),
 }
@@ -577,7 +586,7 @@ impl LteReceiver {
             .collect();
         let missing = self.missing_neighbours();
         let found = if self.cfg.scan {
-            self.scanned(x, &tracked, &known_cfos, &missing, events)
+            self.scanned(x, t0, &tracked, &known_cfos, &missing, events)
         } else {
             self.single_window_cells(x, s0, !tracked.is_empty(), &missing)
         };
@@ -593,6 +602,7 @@ impl LteReceiver {
     fn scanned(
         &mut self,
         x: &[Complex32],
+        t0: f64,
         tracked: &[SyncInterferer],
         known_cfos: &[f64],
         missing: &[u16],
@@ -618,6 +628,7 @@ impl LteReceiver {
                         ScanOutcome {
                             cells,
                             rejected: Vec::new(),
+                            discontinuities: Vec::new(),
                         }
                     })
                 }
@@ -640,6 +651,15 @@ impl LteReceiver {
                             metric: best.map_or(0.0, |b| b.1.coherence),
                             threshold: best.map_or(0.0, |b| b.1.threshold),
                         });
+                    }
+                    // Each stretch is searched once per target: its steps once.
+                    if only.is_none() {
+                        for &(t, step_s) in &outcome.discontinuities {
+                            events.push(ReceiverEvent::Discontinuity {
+                                time_s: t0 + t,
+                                step_s,
+                            });
+                        }
                     }
                     for (cell, crs) in outcome.rejected {
                         events.push(ReceiverEvent::Unconfirmed {

@@ -47,7 +47,7 @@
 //! its CRS over many subframes or its MIB CRC before reporting it.
 
 use crate::cell_search::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig, CellSearchResult};
-use crate::crs_detect::{CrsPresence, CrsSymbols};
+use crate::crs_detect::{CrsPilots, CrsPresence, CrsSymbols};
 use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, pss_symbols};
 use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
@@ -392,6 +392,217 @@ fn demod(x: &[Complex32], n: usize, f_hz: f64, ofdm: &Ofdm) -> Option<Vec<Comple
     Some((0..62).map(|i| y[pss_subcarrier(i, 6)]).collect())
 }
 
+/// Sampling-rate errors searched about the one a candidate's carrier offset implies, +-.
+const DRIFT_SEARCH: f64 = 40e-6;
+/// Step of that search's coarse pass (a fine pass follows at 1/20 of it).
+const DRIFT_STEP: f64 = 0.1e-6;
+
+/// The receiver's sampling-rate error measured from the timing of candidate `c`'s PSS over
+/// the stretch, not inferred from its carrier offset: an rtl-sdr's tuner synthesises its
+/// oscillator with a fractional-N step, so the carrier offset carries a part (kilohertz at
+/// 2.6 GHz on the shared captures) that the sampling clock does not, and a drift inferred
+/// from it walks the code a microsecond a second off a tracked cell.
+///
+/// Per half frame `j` the PSS in its window gives `P_j(delta) = |sum_k Y_k d_k* e^{j 2 pi k
+/// delta / N}|^2` on a grid of 1/50 sample (the matched filter of the known symbol at a
+/// delay of `delta` samples); the PSS of half frame `j` starts at `t_0 + j HALF_FRAME (1 +
+/// epsilon)`, and `(t_0, epsilon)` maximise `sum_j P_j` (the non-coherent maximum-likelihood
+/// estimate, as the detection itself: one noisy half frame cannot pull it), `epsilon`
+/// within [`DRIFT_SEARCH`] of the candidate's. `None` with fewer than 8 half frames, or
+/// when the maximum lies on the edge of that range.
+fn measure_drift(
+    x: &[Complex32],
+    c: &Candidate,
+    cfo_hz: f64,
+    ofdm: &Ofdm,
+) -> Result<Option<StreamClock>, LteError> {
+    const GRID: f64 = 0.02;
+    let d = pss_sequence(c.n_id_2)?;
+    let n_fft = ofdm.fft_size() as f64;
+    // Frequencies of the 62 subcarriers in subcarrier spacings (the grid skips the DC).
+    let ks: Vec<f64> = (0..62)
+        .map(|i| {
+            let g = pss_subcarrier(i, 6) as f64;
+            if g < 36.0 { g - 36.0 } else { g - 35.0 }
+        })
+        .collect();
+    let positions = pss_positions(c, x.len(), 0);
+    // Delays about each window's opening: its PSS within the peak's reach, and what the
+    // drift range moves it over the stretch.
+    let span = positions
+        .last()
+        .map_or(0.0, |p| p.0 as f64 * HALF_FRAME as f64);
+    let reach = (PEAK_REACH + BACKOFF) as f64 + DRIFT_SEARCH * span + 1.0;
+    let m = (2.0 * reach / GRID).round() as usize + 1;
+    let delta_at = |i: usize| BACKOFF as f64 - reach + i as f64 * GRID;
+    let mut maps: Vec<(f64, f64, Vec<f32>)> = Vec::new();
+    for &(j, n) in &positions {
+        let Some(y) = demod(x, n - BACKOFF, cfo_hz, ofdm) else {
+            continue;
+        };
+        let h: Vec<Complex64> = y
+            .iter()
+            .zip(&d)
+            .map(|(a, b)| {
+                let v = a * b.conj();
+                Complex64::new(v.re as f64, v.im as f64)
+            })
+            .collect();
+        let p: Vec<f32> = (0..m)
+            .map(|i| {
+                let w = 2.0 * PI * delta_at(i) / n_fft;
+                let v: Complex64 = h
+                    .iter()
+                    .zip(&ks)
+                    .map(|(hv, k)| hv * Complex64::from_polar(1.0, w * k))
+                    .sum();
+                v.norm_sqr() as f32
+            })
+            .collect();
+        maps.push((j as f64, (n - BACKOFF) as f64, p));
+    }
+    if maps.len() < 8 {
+        return Ok(None);
+    }
+    let (j0, w0) = (maps[0].0, maps[0].1);
+    let total = |i0: f64, eps: f64| -> f64 {
+        let t0 = w0 + delta_at(0) + i0 * GRID;
+        maps.iter()
+            .map(|(j, w, p)| {
+                let delta = t0 + (j - j0) * HALF_FRAME as f64 * (1.0 + eps) - w;
+                let i = ((delta - delta_at(0)) / GRID).round();
+                if i >= 0.0 && (i as usize) < m {
+                    p[i as usize] as f64
+                } else {
+                    0.0
+                }
+            })
+            .sum()
+    };
+    // Coarse: 0.1 ppm and 5 grid steps; then 0.005 ppm and every grid step about the best.
+    let coarse = (DRIFT_SEARCH / DRIFT_STEP).round() as i64;
+    let mut best = (f64::MIN, 0.0f64, c.drift);
+    for e in -coarse..=coarse {
+        let eps = c.drift + e as f64 * DRIFT_STEP;
+        for i0 in (0..m).step_by(5) {
+            let v = total(i0 as f64, eps);
+            if v > best.0 {
+                best = (v, i0 as f64, eps);
+            }
+        }
+    }
+    if (best.2 - c.drift).abs() >= DRIFT_SEARCH - DRIFT_STEP / 2.0 {
+        return Ok(None);
+    }
+    let (i_c, e_c) = (best.1, best.2);
+    for e in -20..=20 {
+        let eps = e_c + e as f64 * DRIFT_STEP / 20.0;
+        for di in -5..=5 {
+            let i0 = i_c + di as f64;
+            if i0 < 0.0 {
+                continue;
+            }
+            let v = total(i0, eps);
+            if v > best.0 {
+                best = (v, i0, eps);
+            }
+        }
+    }
+    // Each half frame's own delay against the line: a recording that lost or repeated
+    // samples (a dongle's USB overrun) steps here and stays stepped.
+    let t0 = w0 + delta_at(0) + best.1 * GRID;
+    let mut points: Vec<(f64, f64, f64)> = maps
+        .iter()
+        .map(|(j, w, p)| {
+            let (i, v) = p
+                .iter()
+                .enumerate()
+                .fold((0, 0.0f32), |a, (i, &v)| if v > a.1 { (i, v) } else { a });
+            let t = w + delta_at(i);
+            (
+                *j,
+                t - t0 - (j - j0) * HALF_FRAME as f64 * (1.0 + best.2),
+                v as f64,
+            )
+        })
+        .collect();
+    let mut powers: Vec<f64> = points.iter().map(|p| p.2).collect();
+    powers.sort_by(f64::total_cmp);
+    let floor = 0.25 * powers[powers.len() / 2];
+    points.retain(|p| p.2 >= floor);
+    Ok(Some(StreamClock::from_residuals(best.2, t0, &points)))
+}
+
+/// A step of at least this many samples between half frames (confirmed by the next one) is a
+/// discontinuity of the recording, not noise (a strong PSS times itself to a tenth).
+const STEP_SAMPLES: f64 = 1.5;
+
+/// The stream's clock over a stretch, from one cell's PSS: the sampling-rate error and the
+/// steps of a recording that lost or repeated samples.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct StreamClock {
+    /// Sampling-rate error `epsilon`.
+    pub epsilon: f64,
+    /// (stream sample from which it holds, samples added to the timing of the stretch's
+    /// first segment): one per discontinuity, in stream order.
+    pub steps: Vec<(f64, f64)>,
+}
+
+impl StreamClock {
+    /// From the delays `(half frame j, delay against the first line, power)` of a cell's PSS
+    /// (the line starting at stream sample `t0` with `epsilon`): segments split where the
+    /// delay steps by [`STEP_SAMPLES`] and the next half frame agrees (a lone outlier is
+    /// dropped), then one slope fitted to every segment with an intercept each.
+    fn from_residuals(epsilon: f64, t0: f64, points: &[(f64, f64, f64)]) -> Self {
+        let mut segments: Vec<Vec<(f64, f64)>> = Vec::new();
+        for (i, &(j, r, _)) in points.iter().enumerate() {
+            let level = segments
+                .last()
+                .map(|s| s.iter().map(|p| p.1).sum::<f64>() / s.len() as f64);
+            match level {
+                None => segments.push(vec![(j, r)]),
+                Some(l) if (r - l).abs() <= STEP_SAMPLES => {
+                    if let Some(s) = segments.last_mut() {
+                        s.push((j, r));
+                    }
+                }
+                Some(_) => {
+                    let confirmed = points
+                        .get(i + 1)
+                        .is_some_and(|q| (q.1 - r).abs() <= STEP_SAMPLES);
+                    if confirmed {
+                        segments.push(vec![(j, r)]);
+                    }
+                }
+            }
+        }
+        // One slope for every segment (its own intercept each).
+        let (mut sxy, mut sxx) = (0.0f64, 0.0f64);
+        for s in &segments {
+            let n = s.len() as f64;
+            let (mj, mr) = (
+                s.iter().map(|p| p.0).sum::<f64>() / n,
+                s.iter().map(|p| p.1).sum::<f64>() / n,
+            );
+            sxy += s.iter().map(|p| (p.0 - mj) * (p.1 - mr)).sum::<f64>();
+            sxx += s.iter().map(|p| (p.0 - mj).powi(2)).sum::<f64>();
+        }
+        let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
+        let epsilon = epsilon + slope / HALF_FRAME as f64;
+        let level =
+            |s: &Vec<(f64, f64)>| s.iter().map(|p| p.1 - slope * p.0).sum::<f64>() / s.len() as f64;
+        let first = segments.first().map_or(0.0, level);
+        let mut steps = Vec::new();
+        for w in segments.windows(2) {
+            let (last, next) = (w[0][w[0].len() - 1].0, w[1][0].0);
+            // From midway between the last half frame of one and the first of the next.
+            let at = t0 + 0.5 * (last + next) * HALF_FRAME as f64 * (1.0 + epsilon);
+            steps.push((at, level(&w[1]) - first));
+        }
+        Self { epsilon, steps }
+    }
+}
+
 /// Stream positions (1.92 Msps) of the PSS useful starts of candidate `c`, one per half frame
 /// `j = 0, 1, ...`, that lie in `x` with room for an SSS `reach` samples before.
 fn pss_positions(c: &Candidate, len: usize, reach: usize) -> Vec<(usize, usize)> {
@@ -728,16 +939,19 @@ pub fn scan_cells(
     let mut rejected = Vec::new();
     // Candidates whose cell the CRS did not confirm (root, lag): not tried again.
     let mut refused: Vec<(u8, usize)> = Vec::new();
+    // The stream's clock: a tracked cell's crystal, else measured on the first cell found
+    // (one crystal and one sample stream serve every cell).
+    let mut clock: Option<StreamClock> = cancel.first().map(|c| StreamClock {
+        epsilon: c.drift,
+        steps: Vec::new(),
+    });
     while found.len() < cfg.max_cells {
         let cfos = if known_cfos.is_empty() {
             wide.clone()
         } else {
             near(&known_cfos, cfg.neighbour_cfo_hz, step)
         };
-        let crystal = cancel
-            .first()
-            .map(|c| c.drift)
-            .or(found.first().map(|f| f.sampling_offset_ppm * 1e-6));
+        let crystal = clock.as_ref().map(|k| k.epsilon);
         let (maps, k) = correlator.accumulate(
             &x,
             &roots,
@@ -760,8 +974,13 @@ pub fn scan_cells(
             {
                 continue;
             }
-            // Cells found already are not found again (a residue of their PSS, cancelled,
-            // can still pass at another lag or offset).
+            // Cells found or tracked already are not found again (a residue of their PSS,
+            // cancelled, can still pass at another lag or offset).
+            let taken: Vec<u16> = found
+                .iter()
+                .map(|f| f.cell_id)
+                .chain(cancel.iter().map(|i| 3 * i.n_id_1 + i.n_id_2 as u16))
+                .collect();
             let ids: Vec<u16> = match ctx.only {
                 Some(ids) => ids
                     .iter()
@@ -771,7 +990,7 @@ pub fn scan_cells(
                 None => (0..168).collect(),
             }
             .into_iter()
-            .filter(|&n1| !found.iter().any(|f| f.cell_id == 3 * n1 + c.n_id_2 as u16))
+            .filter(|&n1| !taken.contains(&(3 * n1 + c.n_id_2 as u16)))
             .collect();
             if ids.is_empty() {
                 continue;
@@ -795,11 +1014,37 @@ pub fn scan_cells(
                 cfo_hz,
                 ctx.carrier_hz,
             )?;
+            let this_clock = match &clock {
+                Some(k) => Some(k.clone()),
+                None => measure_drift(&x, c, cell.cfo_hz, &ofdm)?,
+            };
+            let cell = with_clock(cell, this_clock.as_ref(), ctx.carrier_hz);
             // Confirmed by its CRS over the stretch (at 1.92 Msps), or refused.
-            let (cell, presence) =
-                crs_identify(&x, samples, fft_size, c, &best, threshold, cell, cfg, ctx)?;
-            // (An identity found already is a residue of that cell, not a new one.)
-            if presence.confirmed() && !found.iter().any(|f| f.cell_id == cell.cell_id) {
+            let steps = this_clock.as_ref().map_or(&[][..], |k| &k.steps[..]);
+            let (cell, presence) = crs_identify(
+                &x,
+                samples,
+                fft_size,
+                c,
+                &best,
+                threshold,
+                cell,
+                steps,
+                &known_cfos,
+                cfg,
+                ctx,
+            )?;
+            let cell = with_clock(cell, this_clock.as_ref(), ctx.carrier_hz);
+            // A cell found or tracked already, recognised by its CRS: a residue of its sync
+            // signals, not a new cell (and not a phantom to report).
+            if presence.confirmed() && taken.contains(&cell.cell_id) {
+                refused.push((c.n_id_2, c.lag));
+                continue;
+            }
+            if presence.confirmed() {
+                if clock.is_none() {
+                    clock = this_clock;
+                }
                 hit = Some((cell, c.lag_frac));
                 break;
             }
@@ -819,9 +1064,21 @@ pub fn scan_cells(
         known_cfos.push(cfo_hz);
         found.push(cell);
     }
+    let discontinuities = clock.map_or_else(Vec::new, |k| {
+        let mut last = 0.0;
+        k.steps
+            .iter()
+            .map(|&(at, offset)| {
+                let step = offset - last;
+                last = offset;
+                (at / ACQ_RATE_HZ, step / ACQ_RATE_HZ)
+            })
+            .collect()
+    });
     Ok(ScanOutcome {
         cells: found,
         rejected,
+        discontinuities,
     })
 }
 
@@ -841,20 +1098,26 @@ fn crs_identify(
     best: &SssBest,
     threshold: f64,
     cell: CellSearchResult,
+    steps: &[(f64, f64)],
+    known_cfos: &[f64],
     cfg: &CellSearchConfig,
     ctx: &ScanContext<'_>,
 ) -> Result<(CellSearchResult, CrsPresence), LteError> {
     let ratio = fft_size / ACQ_FFT;
     let y = crate::cfo::mix(x, -cell.cfo_hz, ACQ_RATE_HZ);
-    let symbols = CrsSymbols::new(
-        &y,
-        cell.frame_start.div_euclid(ratio as i64),
-        cell.sampling_offset_ppm * 1e-6,
-        ACQ_FFT,
-        cell.duplex,
-        cell.cp,
-    )?;
-    let chosen = symbols.presence(cell.cell_id, 0, cfg.p_false_alarm)?;
+    let drift = cell.sampling_offset_ppm * 1e-6;
+    let read = |cell: &CellSearchResult| {
+        CrsSymbols::new(
+            &y,
+            cell.frame_start.div_euclid(ratio as i64),
+            drift,
+            steps,
+            ACQ_FFT,
+            cell.duplex,
+            cell.cp,
+        )
+    };
+    let chosen = read(&cell)?.presence(cell.cell_id, 0, cfg.p_false_alarm)?;
     let ids: Vec<u16> = match ctx.only {
         Some(ids) => ids
             .iter()
@@ -863,24 +1126,62 @@ fn crs_identify(
             .collect(),
         None => (0..168).collect(),
     };
-    let hypotheses = (2 * ids.len()) as f64;
-    let mut rival: Option<(u16, usize, CrsPresence)> = None;
-    for &n1 in &ids {
-        for shift in [0usize, 10] {
-            if n1 == cell.n_id_1 && shift == 0 {
-                continue;
+    // Every identity at both half-frame timings; and when the SSS's choice is not confirmed,
+    // under every duplex and CP too (the SSS that chose a wrong identity may have chosen the
+    // wrong frame structure with it).
+    let structures: Vec<(DuplexMode, CyclicPrefix)> = if chosen.confirmed() {
+        vec![(cell.duplex, cell.cp)]
+    } else {
+        let mut v = vec![(cell.duplex, cell.cp)];
+        for duplex in [DuplexMode::Fdd, DuplexMode::Tdd] {
+            for cp in [CyclicPrefix::Normal, CyclicPrefix::Extended] {
+                if !v.contains(&(duplex, cp)) {
+                    v.push((duplex, cp));
+                }
             }
-            let pr = symbols.presence(
-                3 * n1 + c.n_id_2 as u16,
-                shift,
-                cfg.p_false_alarm / hypotheses,
-            )?;
-            if rival.is_none_or(|r| pr.coherence > r.2.coherence) {
-                rival = Some((n1, shift, pr));
+        }
+        v
+    };
+    let hypotheses = (2 * structures.len() * ids.len()) as f64;
+    let mut reads = Vec::with_capacity(structures.len());
+    for &(duplex, cp) in &structures {
+        let timed = result(
+            samples,
+            fft_size,
+            c,
+            &(best.0, cell.n_id_1, best.2, duplex, cp, best.5),
+            threshold,
+            cell.cfo_hz,
+            ctx.carrier_hz,
+        )?;
+        reads.push((duplex, cp, read(&timed)?));
+    }
+    let mut rival: Option<(u16, usize, DuplexMode, CyclicPrefix, CrsPresence)> = None;
+    for &n1 in &ids {
+        let id = 3 * n1 + c.n_id_2 as u16;
+        let mut pilots: Vec<(CyclicPrefix, CrsPilots)> = Vec::new();
+        for (duplex, cp, symbols) in &reads {
+            let at = match pilots.iter().position(|(q, _)| q == cp) {
+                Some(i) => i,
+                None => {
+                    pilots.push((*cp, CrsPilots::new(id, *cp)?));
+                    pilots.len() - 1
+                }
+            };
+            for shift in [0usize, 10] {
+                if n1 == cell.n_id_1 && shift == 0 && *duplex == cell.duplex && *cp == cell.cp {
+                    continue;
+                }
+                let pr =
+                    symbols.presence_of(&pilots[at].1, shift, cfg.p_false_alarm / hypotheses)?;
+                if rival.is_none_or(|r| pr.coherence > r.4.coherence) {
+                    rival = Some((n1, shift, *duplex, *cp, pr));
+                }
             }
         }
     }
-    let Some((n1, shift, pr)) = rival.filter(|r| r.2.coherence > chosen.coherence) else {
+    let Some((n1, shift, duplex, cp, pr)) = rival.filter(|r| r.4.coherence > chosen.coherence)
+    else {
         return Ok((cell, chosen));
     };
     // Refused, the rival's coherence the bar the choice did not clear.
@@ -903,17 +1204,34 @@ fn crs_identify(
         (SssSubframe::Zero, _) => SssSubframe::Five,
         (SssSubframe::Five, _) => SssSubframe::Zero,
     };
-    let (_, _, _, duplex, cp, k) = *best;
+    // The fine offset again, from this identity's SSS (the SSS-to-PSS phase of a wrong
+    // sequence is noise, and so was the alias it chose).
+    let sss = (score, n1, first, duplex, cp, best.5);
+    let cfo_hz = refine_cfo(x, c, &sss, known_cfos, &ofdm)?;
     let cell = result(
         samples,
         fft_size,
         c,
-        &(score, n1, first, duplex, cp, k),
+        &sss,
         threshold,
-        cell.cfo_hz,
+        cfo_hz,
         ctx.carrier_hz,
     )?;
     Ok((cell, pr))
+}
+
+/// `cell` with the stream's sampling-rate error (and the part of its offset that is not the
+/// crystal's) when both a clock and the carrier are known.
+fn with_clock(
+    mut cell: CellSearchResult,
+    clock: Option<&StreamClock>,
+    carrier_hz: Option<f64>,
+) -> CellSearchResult {
+    if let (Some(k), Some(fc)) = (clock, carrier_hz.filter(|f| *f > 0.0)) {
+        cell.sampling_offset_ppm = k.epsilon * 1e6;
+        cell.raster_offset_hz = cell.cfo_hz + k.epsilon * fc;
+    }
+    cell
 }
 
 /// What [`scan_cells`] found.
@@ -924,6 +1242,9 @@ pub struct ScanOutcome {
     /// Cells whose sync signals passed but whose CRS did not confirm them (phantoms of
     /// deterministic interference, or cells too weak for their CRS), with the evidence.
     pub rejected: Vec<(CellSearchResult, CrsPresence)>,
+    /// Where the recording lost (positive) or repeated (negative) samples, as the first
+    /// cell's PSS timing shows it: (time from the start of the stretch, s; the step, s).
+    pub discontinuities: Vec<(f64, f64)>,
 }
 
 /// Offsets within `reach_hz` of each of `cfos`, on the `step` grid of the block's bins.
@@ -996,6 +1317,50 @@ fn result(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stream_clock_finds_the_steps_and_the_slope_between_them() {
+        // 40 half frames: a slope of 0.01 sample per half frame, +6 samples from j = 17,
+        // -2 more from j = 19, a lone outlier at j = 5 and a +-0.05 sample wobble.
+        let points: Vec<(f64, f64, f64)> = (0..40)
+            .map(|j| {
+                let jf = j as f64;
+                let step = if j >= 19 {
+                    4.0
+                } else if j >= 17 {
+                    6.0
+                } else {
+                    0.0
+                };
+                let outlier = if j == 5 { 9.0 } else { 0.0 };
+                let wobble = 0.05 * if j % 2 == 0 { 1.0 } else { -1.0 };
+                (jf, 0.01 * jf + step + outlier + wobble, 1.0)
+            })
+            .collect();
+        let k = StreamClock::from_residuals(30e-6, 1000.0, &points);
+        let want = 30e-6 + 0.01 / HALF_FRAME as f64;
+        assert!(
+            (k.epsilon - want).abs() < 0.002 / HALF_FRAME as f64,
+            "{k:?}"
+        );
+        assert_eq!(k.steps.len(), 2, "{k:?}");
+        let h = HALF_FRAME as f64 * (1.0 + k.epsilon);
+        assert!((k.steps[0].0 - (1000.0 + 16.5 * h)).abs() < 1.0, "{k:?}");
+        assert!((k.steps[0].1 - 6.0).abs() < 0.1, "{k:?}");
+        assert!((k.steps[1].0 - (1000.0 + 18.5 * h)).abs() < 1.0, "{k:?}");
+        assert!((k.steps[1].1 - 4.0).abs() < 0.1, "{k:?}");
+        // A continuous stream has no step.
+        let smooth: Vec<_> = points
+            .iter()
+            .filter(|p| p.0 < 17.0 && p.0 != 5.0)
+            .copied()
+            .collect();
+        assert!(
+            StreamClock::from_residuals(30e-6, 0.0, &smooth)
+                .steps
+                .is_empty()
+        );
+    }
 
     #[test]
     fn block_accumulation_matches_lag_by_lag() {

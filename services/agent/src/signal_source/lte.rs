@@ -176,6 +176,11 @@ fn log_event(e: &ReceiverEvent) {
             crs_threshold = confirmation.crs.threshold,
             "lte cell seen in its sync signals, not confirmed by its MIB or CRS"
         ),
+        ReceiverEvent::Discontinuity { time_s, step_s } => tracing::warn!(
+            time_s,
+            step_us = step_s * 1e6,
+            "lte: the IQ stream lost or repeated samples"
+        ),
         ReceiverEvent::Mib { .. } | ReceiverEvent::Pseudorange(_) => {}
     }
 }
