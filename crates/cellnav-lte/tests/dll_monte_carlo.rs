@@ -6,13 +6,23 @@
 //! delay in complex white Gaussian noise at a given C/N0, nothing else (the tracker reads only
 //! the SSS window).
 //!
+//! The predictions are written out here from the chapter, not taken from the crate
+//! (`tracking_sigma_s` is what the receiver publishes; `crate_agrees_with_the_chapter_written_out`
+//! holds it to these):
+//! - eq. (30) as its derivation gives it: the steady state of eq. (29) with `K_L = 4 B T /
+//!   k_SSS`, `k_SSS = 4 sqrt(C) W h(t)`, `h(t) = 2 sin(pi t / 2) / (pi t^2) - cos(pi t / 2) / t`
+//!   and eq. (28)'s `var{D} = N0 (1 - R(t T_c)) / T`, i.e. `var = B (1 - sinc t) / (8 (1 - 2 B
+//!   T) W^2 C/N0 h(t)^2)`. (The typeset `g` of eq. (30) divides by `pi t` where `k_SSS` has
+//!   `pi t^2`; with `k_SSS`'s form `g` equals eq. (42)'s `g_alpha`.)
+//! - eqs. (41) and (43)-(44) as printed, `R(t T_c) = sinc(t)`, `W_SSS = 63 x 15 kHz`.
+//!
 //! C/N0: the synthesis sets the SNR of one prompt correlation, `|S_p|^2 / E|n_p|^2`, to
-//! `C T_sub / N0` (the receiver's convention, `cellnav_lte::pseudorange`), and the prediction
-//! is what the receiver publishes, `tracking_sigma_s`: eq. (30) at that C/N0, eqs. (41) and
-//! (43) at 3.01 dB less (they come from the correlator model of eqs. (31)-(32), amplitude
-//! `sqrt(C)` and noise `N0 / (4 T_sub)` per component, whose prompt SNR is `2 C T_sub / N0`).
-//! Measured before the conversion: eq. (41) at the prompt-SNR C/N0 predicted `1 / sqrt(2)` of
-//! the dot-product loop's spread at high C/N0.
+//! `C T_sub / N0` (the receiver's convention, `cellnav_lte::pseudorange`). Each model has its
+//! own: eq. (30)'s correlations (amplitude `sqrt(C)`, noise `N0 / (2 T_sub)` per component, the
+//! statistics above eq. (26)) have exactly that prompt SNR; eqs. (31)-(32), behind (41) and
+//! (43), put `N0 / (4 T_sub)` per component, a prompt SNR of `2 C T_sub / N0`, so their C/N0 is
+//! the synthesis' halved (3.01 dB less). Measured before the conversion: eq. (41) at the
+//! prompt-SNR C/N0 predicted `1 / sqrt(2)` of the dot-product loop's spread at high C/N0.
 //!
 //! Each point: 12 loop time constants of warm-up, then enough frames for about 400 independent
 //! errors (`N_eff = N (1 - rho) / (1 + rho)`, `rho = 1 - 4 B T`), so the standard deviation is
@@ -42,6 +52,57 @@ const CELL_ID: u16 = 301;
 const DELAY: f64 = 1000.37;
 /// The bound on the ratio of the measured to the predicted standard deviation.
 const BOUND: f64 = 0.15;
+
+/// SSS bandwidth `W_SSS = 63 x 15 kHz` (chapter Section 6.2.3).
+const W_SSS_HZ: f64 = 945e3;
+
+fn sinc(x: f64) -> f64 {
+    if x == 0.0 {
+        1.0
+    } else {
+        (std::f64::consts::PI * x).sin() / (std::f64::consts::PI * x)
+    }
+}
+
+/// `k_SSS / (4 sqrt(C) W)` (the slope of the coherent discriminator, chapter after eq. (28)).
+fn h(t: f64) -> f64 {
+    let a = std::f64::consts::PI * t / 2.0;
+    2.0 * a.sin() / (std::f64::consts::PI * t * t) - a.cos() / t
+}
+
+/// Eq. (42): `g_alpha(t) = t^2 [1 - R(t T_c)] / [sinc(t / 2) - cos(pi t / 2)]^2`.
+fn g_alpha(t: f64) -> f64 {
+    let d = sinc(t / 2.0) - (std::f64::consts::PI * t / 2.0).cos();
+    t * t * (1.0 - sinc(t)) / (d * d)
+}
+
+/// Eq. (30) (s), from the steady state of eq. (29): `C/N0` the synthesis' (dB-Hz).
+fn eq_30(cn0_db_hz: f64, b: f64, t: f64, t_sub: f64) -> f64 {
+    let cn0 = 10f64.powf(cn0_db_hz / 10.0);
+    // Steady state of (29): var = K_L^2 var{D} / (1 - (1 - 4 B T)^2).
+    let k = 4.0 * W_SSS_HZ * h(t); // k_SSS / sqrt(C)
+    let k_l2 = (4.0 * b * t_sub / k).powi(2); // K_L^2 C
+    let var_d = (1.0 - sinc(t)) / t_sub; // eq. (28): var{D} / N0
+    let var = k_l2 * var_d / cn0 / (1.0 - (1.0 - 4.0 * b * t_sub).powi(2));
+    var.sqrt()
+}
+
+/// Eq. (41) (s) at the synthesis' C/N0 (dB-Hz), halved for the model of eqs. (31)-(32).
+fn eq_41(cn0_db_hz: f64, b: f64, t: f64, t_sub: f64) -> f64 {
+    let cn0 = 10f64.powf(cn0_db_hz / 10.0) / 2.0;
+    let var = b * g_alpha(t) * (1.0 + 1.0 / (2.0 * t_sub * cn0))
+        / (16.0 * (1.0 - 2.0 * b * t_sub) * W_SSS_HZ * W_SSS_HZ * cn0);
+    var.sqrt()
+}
+
+/// Eqs. (43)-(44) (s) at the synthesis' C/N0 (dB-Hz), halved for the model of eqs. (31)-(32).
+fn eq_43(cn0_db_hz: f64, b: f64, t: f64, t_sub: f64) -> f64 {
+    let cn0 = 10f64.powf(cn0_db_hz / 10.0) / 2.0;
+    let g_beta = (1.0 + sinc(t)) / sinc(t / 2.0).powi(2) * g_alpha(t);
+    let var = b * (g_beta / cn0 + 4.0 * t_sub * g_alpha(t))
+        / (64.0 * (1.0 - 2.0 * b * t_sub) * t_sub * W_SSS_HZ * W_SSS_HZ * cn0);
+    var.sqrt()
+}
 
 /// Grid subcarrier (6 RB) and signed frequency of SSS element `n`.
 fn sss_subcarrier(n: usize) -> (usize, f64) {
@@ -167,7 +228,7 @@ fn coherent_dll_follows_eq_30() {
             DllDiscriminator::Coherent,
             0.5,
             t_eml,
-            |c| tracking_sigma_s(DllDiscriminator::Coherent, c, 0.5, t_eml, T_SUB_S).unwrap(),
+            |c| eq_30(c, 0.5, t_eml, T_SUB_S),
             "coherent, eq. (30)",
         );
     }
@@ -179,7 +240,7 @@ fn dot_product_dll_follows_eq_41() {
         DllDiscriminator::DotProduct,
         0.5,
         1.0,
-        |c| tracking_sigma_s(DllDiscriminator::DotProduct, c, 0.5, 1.0, T_SUB_S).unwrap(),
+        |c| eq_41(c, 0.5, 1.0, T_SUB_S),
         "dot product, eq. (41)",
     );
 }
@@ -190,7 +251,7 @@ fn dot_product_dll_follows_eq_41_at_the_chapters_bandwidth() {
         DllDiscriminator::DotProduct,
         0.05,
         1.0,
-        |c| tracking_sigma_s(DllDiscriminator::DotProduct, c, 0.05, 1.0, T_SUB_S).unwrap(),
+        |c| eq_41(c, 0.05, 1.0, T_SUB_S),
         "dot product, eq. (41)",
     );
 }
@@ -201,7 +262,33 @@ fn power_dll_follows_eq_43() {
         DllDiscriminator::EarlyMinusLatePower,
         0.5,
         1.0,
-        |c| tracking_sigma_s(DllDiscriminator::EarlyMinusLatePower, c, 0.5, 1.0, T_SUB_S).unwrap(),
+        |c| eq_43(c, 0.5, 1.0, T_SUB_S),
         "early minus late power, eq. (43)",
     );
+}
+
+#[test]
+fn crate_agrees_with_the_chapter_written_out() {
+    // What the receiver publishes is the chapter's equations at the conventions above.
+    for cn0 in [30.0, 45.0, 60.0] {
+        for b in [0.05, 0.5] {
+            for t in [0.5, 1.0] {
+                let pairs = [
+                    (DllDiscriminator::Coherent, eq_30(cn0, b, t, T_SUB_S)),
+                    (DllDiscriminator::DotProduct, eq_41(cn0, b, t, T_SUB_S)),
+                    (
+                        DllDiscriminator::EarlyMinusLatePower,
+                        eq_43(cn0, b, t, T_SUB_S),
+                    ),
+                ];
+                for (d, want) in pairs {
+                    let got = tracking_sigma_s(d, cn0, b, t, T_SUB_S).unwrap();
+                    assert!(
+                        (got / want - 1.0).abs() < 1e-9,
+                        "{d:?} {cn0} dB-Hz B {b} t {t}: crate {got:e} s, chapter {want:e} s"
+                    );
+                }
+            }
+        }
+    }
 }
