@@ -644,6 +644,7 @@ async fn two_lte_cells_share_epochs_on_one_branch() {
     let p = C * 0.01;
     let fc = carrier.round() as u64;
     let (mut pairs, mut worst) = (0, 0.0f64);
+    let mut normalised: Vec<f64> = Vec::new();
     for e in &got {
         let t_k = (e.time_ns - start_ns) as f64 * 1e-9;
         let [a, b] = e.measurements.as_slice() else {
@@ -663,15 +664,27 @@ async fn two_lte_cells_share_epochs_on_one_branch() {
         let truth = lte_truth_m(&truths, 216, t_k, t0_m) - lte_truth_m(&truths, 457, t_k, t0_m);
         let err = d - truth;
         let sigma = a.sigma_m.hypot(b.sigma_m);
+        // As the live agent test: 4 sigma and 1 m of the scene's synthesis.
         assert!(
-            err.abs() < 5.0 * sigma + 10.0,
+            err.abs() < 4.0 * sigma + 1.0,
             "t {t_k}: {d} vs {truth} (sigma {sigma})"
         );
         worst = worst.max(err.abs());
+        normalised.push(err / sigma);
         pairs += 1;
     }
-    eprintln!("PCI 216 - PCI 457: {pairs} settled epochs, worst error {worst:.2} m");
+    let rms =
+        (normalised.iter().map(|q| q * q).sum::<f64>() / normalised.len().max(1) as f64).sqrt();
+    let worst_ratio = normalised.iter().fold(0.0f64, |m, q| m.max(q.abs()));
+    eprintln!(
+        "PCI 216 - PCI 457: {pairs} settled epochs, worst error {worst:.2} m, rms error/sigma \
+         {rms:.2}, worst error/sigma {worst_ratio:.2}"
+    );
     assert!(pairs >= 20, "{pairs} epochs with both cells settled");
+    // And the sigma is not inflated to pass: the errors fill it (1.5 sigma RMS measured, the
+    // eq. (41) sigma a little optimistic for two cells of one branch; a sigma inflated
+    // threefold, or halved, fails).
+    assert!((0.5..2.5).contains(&rms), "rms error / sigma {rms:.2}");
 }
 
 // ---------------------------------------------------------------- bad flag combinations
