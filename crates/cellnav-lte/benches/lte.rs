@@ -1,7 +1,9 @@
 //! Speed of the LTE receiver stages (run with `cargo bench -p cellnav-lte --bench lte`):
 //! (a) cell search (PSS over +-100 kHz, SSS, MIB) on 10 ms at 1.92 Msps beside the bare
 //!     rustfft cost of the same transforms;
-//! (b) tracking plus CRS timing of one 20 MHz cell at 30.72 Msps, per second of signal.
+//! (b) tracking plus CRS timing of one 20 MHz cell at 30.72 Msps, per second of signal;
+//! (c) the multi-cell scan (`cellnav_lte::scan`) over +-200 kHz and 1 s at 1.92 Msps beside
+//!     the bare rustfft cost of its PSS transforms (issue 16, item 8).
 //! Wall-clock figures are printed, never asserted.
 
 use cellnav_lte::cell_search::{CellSearchConfig, decode_mib, search_cell};
@@ -185,8 +187,69 @@ fn tracking_bench() {
     }
 }
 
+fn scan_bench() {
+    use cellnav_lte::scan::{ScanContext, scan_cells};
+    // One second of a 2-port cell 42 kHz off, in noise 10 dB below it per sample.
+    let mut x = frames(Bandwidth::Mhz1_4, 100, 2, 42_000.0);
+    let p: f64 = x.iter().map(|v| v.norm_sqr() as f64).sum::<f64>() / x.len() as f64;
+    let sd = (0.1 * p / 2.0).sqrt() as f32;
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut u = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        ((state >> 11) as f64 / (1u64 << 53) as f64).max(1e-300)
+    };
+    for v in x.iter_mut() {
+        let (a, b) = (u(), u());
+        let r = (-2.0 * a.ln()).sqrt() as f32 * sd;
+        let th = (2.0 * std::f64::consts::PI * b) as f32;
+        *v += Complex32::new(r * th.cos(), r * th.sin());
+    }
+    let cfg = CellSearchConfig {
+        max_cfo_hz: 200e3,
+        max_search_s: 1.0,
+        ..CellSearchConfig::default()
+    };
+    let ctx = ScanContext {
+        carrier_hz: Some(1.86e9),
+        only: None,
+        known_cfos_hz: &[],
+    };
+    let found = scan_cells(&x, 128, &cfg, &ctx, &[]).unwrap();
+    assert!(found.cells.iter().any(|c| c.cell_id == 150), "{found:?}");
+    let scan = median_s(3, || {
+        black_box(scan_cells(black_box(&x), 128, &cfg, &ctx, &[]).unwrap());
+    });
+    // The floor: per block of 640 new lags one forward FFT of 768 and one inverse per root and
+    // offset bin (2.5 kHz bins, the configured step rounded to them, over +-200 kHz).
+    let block = 768usize;
+    let bin = 1.92e6 / block as f64;
+    let step = (cfg.cfo_step_hz / bin).round().max(1.0) * bin;
+    let bins = 2 * (cfg.max_cfo_hz / step).floor() as usize + 1;
+    let blocks = x.len().div_ceil(block - 128);
+    let ffts = blocks * (1 + 3 * bins);
+    let mut planner = FftPlanner::<f32>::new();
+    let fwd = planner.plan_fft_forward(block);
+    let mut buf = x[..block].to_vec();
+    let mut scratch = vec![Complex32::new(0.0, 0.0); fwd.get_inplace_scratch_len()];
+    let floor = median_s(3, || {
+        for _ in 0..ffts {
+            fwd.process_with_scratch(&mut buf, &mut scratch);
+        }
+        black_box(&buf);
+    });
+    println!("(c) scan over +-200 kHz and 1 s at 1.92 Msps (one cell found, its CRS confirmed)");
+    println!("| stage | time s |");
+    println!("|---|---|");
+    println!("| `scan_cells` | {scan:.3} |");
+    println!("| rustfft floor: {ffts} FFTs of {block} | {floor:.3} |");
+    println!("| scan / floor | {:.2} |\n", scan / floor.max(1e-12));
+}
+
 fn main() {
     // `cargo bench` passes `--bench`; any other arguments are ignored.
     cell_search_bench();
     tracking_bench();
+    scan_bench();
 }
