@@ -150,6 +150,29 @@ struct CaptureReport {
     seconds: f64,
 }
 
+impl CaptureReport {
+    /// The known cells the receiver reported.
+    fn found(&self) -> impl Iterator<Item = &KnownCell> {
+        self.known
+            .iter()
+            .filter(|k| offset_error(self, k).is_some())
+    }
+
+    /// The known cells it did not.
+    fn missed(&self) -> impl Iterator<Item = &KnownCell> {
+        self.known
+            .iter()
+            .filter(|k| offset_error(self, k).is_none())
+    }
+
+    /// The cells it reported that the list lacks.
+    fn unlisted(&self) -> impl Iterator<Item = &CellStatus> {
+        self.cells
+            .iter()
+            .filter(|c| !self.known.iter().any(|k| k.pci == c.cell.cell_id))
+    }
+}
+
 fn run_capture(
     dir: &Path,
     name: &str,
@@ -271,9 +294,9 @@ fn capture_json(r: &CaptureReport) -> serde_json::Value {
     serde_json::json!({
         "capture": r.name,
         "known": known_ids,
-        "found": r.known.iter().filter(|k| offset_error(r, k).is_some()).map(|k| k.pci).collect::<Vec<_>>(),
-        "missed": r.known.iter().filter(|k| offset_error(r, k).is_none()).map(|k| k.pci).collect::<Vec<_>>(),
-        "unlisted": r.cells.iter().filter(|c| !known_ids.contains(&c.cell.cell_id)).map(|c| serde_json::json!({
+        "found": r.found().map(|k| k.pci).collect::<Vec<_>>(),
+        "missed": r.missed().map(|k| k.pci).collect::<Vec<_>>(),
+        "unlisted": r.unlisted().map(|c| serde_json::json!({
             "pci": c.cell.cell_id,
             "confirmed_by": c.confirmation.label(),
             "carrier_offset_hz": offset_hz(c),
@@ -298,24 +321,8 @@ fn capture_json(r: &CaptureReport) -> serde_json::Value {
 
 fn totals(reports: &[CaptureReport]) -> serde_json::Value {
     let known: usize = reports.iter().map(|r| r.known.len()).sum();
-    let found: usize = reports
-        .iter()
-        .map(|r| {
-            r.known
-                .iter()
-                .filter(|k| offset_error(r, k).is_some())
-                .count()
-        })
-        .sum();
-    let unlisted: usize = reports
-        .iter()
-        .map(|r| {
-            r.cells
-                .iter()
-                .filter(|c| !r.known.iter().any(|k| k.pci == c.cell.cell_id))
-                .count()
-        })
-        .sum();
+    let found: usize = reports.iter().map(|r| r.found().count()).sum();
+    let unlisted: usize = reports.iter().map(|r| r.unlisted().count()).sum();
     let errors: Vec<f64> = reports
         .iter()
         .flat_map(|r| r.known.iter().filter_map(|k| offset_error(r, k)))
@@ -348,21 +355,10 @@ fn render(reports: &[CaptureReport]) -> String {
         ("sigma ratio (pair, epochs)", Align::Left),
     ]);
     for r in reports {
-        let found = r
-            .known
-            .iter()
-            .filter(|k| offset_error(r, k).is_some())
-            .count();
-        let missed: Vec<String> = r
-            .known
-            .iter()
-            .filter(|k| offset_error(r, k).is_none())
-            .map(|k| k.pci.to_string())
-            .collect();
+        let found = r.found().count();
+        let missed: Vec<String> = r.missed().map(|k| k.pci.to_string()).collect();
         let unlisted: Vec<String> = r
-            .cells
-            .iter()
-            .filter(|c| !r.known.iter().any(|k| k.pci == c.cell.cell_id))
+            .unlisted()
             .map(|c| format!("{} ({})", c.cell.cell_id, c.confirmation.label()))
             .collect();
         let errors: Vec<String> = r

@@ -251,7 +251,8 @@ impl CrsPilots {
         Ok(Self { cp, late, by_slot })
     }
 
-    fn at(&self, slot: usize, l: usize) -> &[crate::crs::CrsElement] {
+    /// The elements of symbol `l` of `slot` (none for a symbol without port-0 CRS).
+    pub(crate) fn at(&self, slot: usize, l: usize) -> &[crate::crs::CrsElement] {
         match l {
             0 => &self.by_slot[slot][0],
             l if l == self.late => &self.by_slot[slot][1],

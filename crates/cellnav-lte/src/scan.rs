@@ -813,6 +813,7 @@ fn crs_slot_phase(
     let frame = (20 * ofdm.slot_len()) as f64 * (1.0 + drift);
     let slot_s = ofdm.slot_len() as f64 * (1.0 + drift) / ACQ_RATE_HZ;
     let n_symb = cp.symbols_per_slot();
+    let refs = CrsPilots::new(cell_id, cp)?;
     let pilots = |f0: f64, slot: usize, l: usize| -> Result<Option<Vec<Complex32>>, LteError> {
         let u = f0 + (slot * ofdm.slot_len() + ofdm.useful_offset_in_slot(l)) as f64;
         let n = u.round() as i64 - BACKOFF as i64;
@@ -822,8 +823,12 @@ fn crs_slot_phase(
         let Some(y) = grid_at(x, n as usize, f_hz, &ofdm) else {
             return Ok(None);
         };
-        let el = crate::crs::crs_elements(0, slot, l, cell_id, 6, cp)?;
-        Ok(Some(el.iter().map(|e| y[e.k] * e.value.conj()).collect()))
+        Ok(Some(
+            refs.at(slot, l)
+                .iter()
+                .map(|e| y[e.k] * e.value.conj())
+                .collect(),
+        ))
     };
     let mut acc = Complex64::new(0.0, 0.0);
     let frames = (x.len() as f64 / frame).ceil() as i64;
@@ -961,37 +966,26 @@ pub fn scan_cells(
             crystal,
         );
         let cands = candidates(&maps, k, cfg.p_false_alarm);
+        // Cells found or tracked already are not found again (a residue of their PSS,
+        // cancelled, can still pass at another lag or offset).
+        let taken: Vec<u16> = found
+            .iter()
+            .map(|f| f.cell_id)
+            .chain(cancel.iter().map(|i| 3 * i.n_id_1 + i.n_id_2 as u16))
+            .collect();
         let mut hit = None;
         for c in cands.iter().take(cfg.candidates.max(1)) {
-            let near_lag = |lag: usize| {
-                let d = lag.abs_diff(c.lag);
-                d.min(HALF_FRAME - d) <= PEAK_REACH
-            };
             if found.iter().any(|f| same_cell_peak(f, c, ratio))
                 || refused
                     .iter()
-                    .any(|&(r, lag)| r == c.n_id_2 && near_lag(lag))
+                    .any(|&(r, lag)| r == c.n_id_2 && half_frame_distance(lag, c.lag) <= PEAK_REACH)
             {
                 continue;
             }
-            // Cells found or tracked already are not found again (a residue of their PSS,
-            // cancelled, can still pass at another lag or offset).
-            let taken: Vec<u16> = found
-                .iter()
-                .map(|f| f.cell_id)
-                .chain(cancel.iter().map(|i| 3 * i.n_id_1 + i.n_id_2 as u16))
+            let ids: Vec<u16> = identities(ctx.only, c.n_id_2)
+                .into_iter()
+                .filter(|&n1| !taken.contains(&(3 * n1 + c.n_id_2 as u16)))
                 .collect();
-            let ids: Vec<u16> = match ctx.only {
-                Some(ids) => ids
-                    .iter()
-                    .filter(|&&p| (p % 3) as u8 == c.n_id_2)
-                    .map(|&p| p / 3)
-                    .collect::<Vec<u16>>(),
-                None => (0..168).collect(),
-            }
-            .into_iter()
-            .filter(|&n1| !taken.contains(&(3 * n1 + c.n_id_2 as u16)))
-            .collect();
             if ids.is_empty() {
                 continue;
             }
@@ -1118,14 +1112,7 @@ fn crs_identify(
         )
     };
     let chosen = read(&cell)?.presence(cell.cell_id, 0, cfg.p_false_alarm)?;
-    let ids: Vec<u16> = match ctx.only {
-        Some(ids) => ids
-            .iter()
-            .filter(|&&p| p % 3 == c.n_id_2 as u16)
-            .map(|&p| p / 3)
-            .collect(),
-        None => (0..168).collect(),
-    };
+    let ids = identities(ctx.only, c.n_id_2);
     // Every identity at both half-frame timings; and when the SSS's choice is not confirmed,
     // under every duplex and CP too (the SSS that chose a wrong identity may have chosen the
     // wrong frame structure with it).
@@ -1145,15 +1132,13 @@ fn crs_identify(
     let hypotheses = (2 * structures.len() * ids.len()) as f64;
     let mut reads = Vec::with_capacity(structures.len());
     for &(duplex, cp) in &structures {
-        let timed = result(
-            samples,
-            fft_size,
-            c,
-            &(best.0, cell.n_id_1, best.2, duplex, cp, best.5),
-            threshold,
-            cell.cfo_hz,
-            ctx.carrier_hz,
-        )?;
+        // The same PSS, framed as this structure frames it.
+        let timed = CellSearchResult {
+            duplex,
+            cp,
+            frame_start: frame_start_of(fft_size, cell.pss_sample, duplex, cp, best.2)?,
+            ..cell.clone()
+        };
         reads.push((duplex, cp, read(&timed)?));
     }
     let mut rival: Option<(u16, usize, DuplexMode, CyclicPrefix, CrsPresence)> = None;
@@ -1220,6 +1205,18 @@ fn crs_identify(
     Ok((cell, pr))
 }
 
+/// The `N_ID^(1)` of root `n_id_2` searched: those of the named cells `only`, or all 168.
+fn identities(only: Option<&[u16]>, n_id_2: u8) -> Vec<u16> {
+    match only {
+        Some(ids) => ids
+            .iter()
+            .filter(|&&p| p % 3 == n_id_2 as u16)
+            .map(|&p| p / 3)
+            .collect(),
+        None => (0..168).collect(),
+    }
+}
+
 /// `cell` with the stream's sampling-rate error (and the part of its offset that is not the
 /// crystal's) when both a clock and the carrier are known.
 fn with_clock(
@@ -1276,6 +1273,21 @@ fn half_frame_distance(a: usize, b: usize) -> usize {
     d.min(HALF_FRAME - d)
 }
 
+/// The frame start (input-rate samples) of a cell whose PSS useful part starts at
+/// `pss_sample`, in the half frame after the SSS of `first`.
+fn frame_start_of(
+    fft_size: usize,
+    pss_sample: usize,
+    duplex: DuplexMode,
+    cp: CyclicPrefix,
+    first: SssSubframe,
+) -> Result<i64, LteError> {
+    let half = if first == SssSubframe::Zero { 0 } else { 1 };
+    let pss_sym = pss_symbols(duplex, cp)[half];
+    let timing = FrameTiming::new(fft_size, cp)?;
+    Ok(pss_sample as i64 - timing.useful_start(pss_sym) as i64)
+}
+
 /// The cell of candidate `c` with SSS hypothesis `best`, timed at the input rate.
 fn result(
     samples: &[Complex32],
@@ -1288,12 +1300,9 @@ fn result(
 ) -> Result<CellSearchResult, LteError> {
     let (score, n_id_1, first, duplex, cp, k) = *best;
     let ratio = fft_size / ACQ_FFT;
-    let half = if first == SssSubframe::Zero { 0 } else { 1 };
-    let pss_sym = pss_symbols(duplex, cp)[half];
     let pss_sample =
         crate::cell_search::refine_pss_sample(samples, fft_size, c.lag * ratio, c.n_id_2, cfo_hz)?;
-    let timing = FrameTiming::new(fft_size, cp)?;
-    let frame_start = pss_sample as i64 - timing.useful_start(pss_sym) as i64;
+    let frame_start = frame_start_of(fft_size, pss_sample, duplex, cp, first)?;
     Ok(CellSearchResult {
         cell_id: 3 * n_id_1 + c.n_id_2 as u16,
         n_id_1,
