@@ -257,6 +257,10 @@ fn cell_json(c: &CellStatus, counts: &BTreeMap<u16, usize>, rate_hz: f64) -> ser
         "plmns": si.map(|s| s.plmns()),
         "tac": si.map(|s| s.sib1.tac),
         "cell_identity": si.map(|s| s.sib1.cell_identity),
+        "tdd_config": si.and_then(|s| s.sib1.tdd_config).map(|t| serde_json::json!({
+            "subframe_assignment": t.subframe_assignment,
+            "special_subframe_patterns": t.special_subframe_patterns,
+        })),
     })
 }
 
@@ -279,8 +283,16 @@ fn system_information(rx: &LteReceiver) -> String {
             None if si.sib1.sib4_location().is_some() => "SIB4 not decoded".to_owned(),
             None => "no SIB4 scheduled".to_owned(),
         };
+        // TS 36.331 §6.3.8 tdd-Config: subframe assignment sa0..sa6 (TS 36.211 Table 4.2-2),
+        // special subframe pattern ssp0..ssp8 (Table 4.2-1).
+        let tdd = si.sib1.tdd_config.map_or_else(String::new, |t| {
+            format!(
+                ", TDD configuration {} (special subframes {})",
+                t.subframe_assignment, t.special_subframe_patterns
+            )
+        });
         out.push_str(&format!(
-            "PCI {}: PLMN {}, TAC {}, cell identity {} ({:#09x}), SIB4 neighbours: {}\n",
+            "PCI {}: PLMN {}, TAC {}, cell identity {} ({:#09x}){tdd}, SIB4 neighbours: {}\n",
             c.cell.cell_id,
             si.plmns().join(" "),
             si.sib1.tac,

@@ -1,5 +1,6 @@
 //! `cellnav rx lte --json` on real rtl-sdr captures (`/work/shared/data/lte/rtlsdr`, known
-//! answers in its `known-cells.csv`; skipped with a message when absent).
+//! answers in its `known-cells.csv`) and HackRF TDD captures (`../hackrf`, below); skipped with
+//! a message when absent.
 //!
 //! What is asserted is what the receiver achieves on these captures today: a floor for
 //! regressions, not the whole of the known answers (the other captures and cells are listed in
@@ -26,8 +27,14 @@ use common::{cellnav, stderr, stdout};
 use std::path::PathBuf;
 
 fn capture(name: &str) -> Option<PathBuf> {
+    capture_in("rtlsdr", name)
+}
+
+/// A capture of `../shared/data/lte/<folder>`.
+fn capture_in(folder: &str, name: &str) -> Option<PathBuf> {
     let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/lte/rtlsdr")
+        .join("../../../shared/data/lte")
+        .join(folder)
         .join(format!("{name}.sigmf-meta"));
     if p.exists() {
         Some(p)
@@ -39,7 +46,10 @@ fn capture(name: &str) -> Option<PathBuf> {
 
 /// The cells of `rx lte --json` on `name`.
 fn cells(name: &str) -> Option<Vec<serde_json::Value>> {
-    let p = capture(name)?;
+    cells_of(capture(name)?)
+}
+
+fn cells_of(p: PathBuf) -> Option<Vec<serde_json::Value>> {
     let out = cellnav(&["rx", "lte", p.to_str()?, "--json", "--quiet"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let doc: serde_json::Value = serde_json::from_str(&stdout(&out)).expect("JSON");
@@ -56,6 +66,12 @@ fn cell(cells: &[serde_json::Value], pci: u64) -> &serde_json::Value {
 /// Known cell facts every capture's cells share: 2 ports and 100 PRB from the MIB, confirmed
 /// by it, with pseudoranges; duplex as listed.
 fn check(c: &serde_json::Value, duplex: &str) {
+    check_mib(c, duplex);
+    assert!(c["pseudoranges"].as_u64().is_some_and(|n| n >= 2), "{c:#}");
+}
+
+/// Duplex as given, 2 ports and 100 PRB from a MIB whose CRC checked.
+fn check_mib(c: &serde_json::Value, duplex: &str) {
     assert_eq!(c["duplex"], duplex, "{c:#}");
     assert_eq!(c["ports"], 2, "{c:#}");
     assert_eq!(c["n_rb"], 100, "{c:#}");
@@ -66,7 +82,6 @@ fn check(c: &serde_json::Value, duplex: &str) {
             .is_some_and(|s| s.contains("MIB")),
         "{c:#}"
     );
-    assert!(c["pseudoranges"].as_u64().is_some_and(|n| n >= 2), "{c:#}");
 }
 
 fn offset(c: &serde_json::Value) -> f64 {
@@ -153,4 +168,77 @@ fn both_tdd_cells_of_the_2645_mhz_short_capture() {
     let (a, b) = (offset(cell(&cells, 21)), offset(cell(&cells, 22)));
     assert!((a - b).abs() < 300.0, "{a} vs {b}");
     assert_eq!(cells.len(), 2, "{cells:#?}");
+}
+
+/// PCI 354, which `known-cells.csv` does not list, in the three 1 s captures of 2585 MHz: its
+/// MIB's CRC checks (with the 4-port mask, from frames combined over the 40 ms period) and its
+/// SFN is PCI 68's, as the synchronised cells of one TDD network have: a cell, not a phantom.
+#[test]
+fn the_unlisted_pci_354_of_the_2585_mhz_captures_has_pci_68s_sfn() {
+    for name in [
+        "f2585_s1.92_g0_1s",
+        "f2584.9_s1.92_g0_1s",
+        "f2585.1_s1.92_g0_1s",
+    ] {
+        let Some(cells) = cells(name) else {
+            return;
+        };
+        let (a, b) = (cell(&cells, 68), cell(&cells, 354));
+        check(a, "TDD");
+        assert_eq!(
+            (b["duplex"].as_str(), b["ports"].as_u64()),
+            (Some("TDD"), Some(4)),
+            "{b:#}"
+        );
+        assert_eq!(b["ports_from"], "MIB", "{b:#}");
+        assert_eq!(a["mib"]["sfn"], b["mib"]["sfn"], "{name}: {cells:#?}");
+    }
+}
+
+// The real 20 MHz TDD HackRF captures
+// (`/work/shared/data/lte/hackrf`, ci8 at 19.2 Msps, 80 ms; skipped with a message when
+// absent). The captures come with no cell list; what is asserted is what the receiver
+// decodes with good CRCs:
+//
+// - `_home`: PCI 144, MIB (2 ports, 100 PRB) and SIB1 with PLMN 460-00 and the `tdd-Config`
+//   of the network's SIB1 the source gives (`f2585_sib1.per`: subframe assignment 2, special
+//   subframes 7), though not its TAC and cell (4589 and 20712707 here, 4391 and 19031041
+//   there: the source does not say which capture its message came from); PCI 397 with
+//   its MIB from frames combined over the 40 ms period (no frame decodes alone).
+// - `_should`: PCI 397, MIB combined over frames (CRC good).
+
+/// The cells of `rx lte --json` on a HackRF capture.
+fn hackrf(name: &str) -> Option<Vec<serde_json::Value>> {
+    cells_of(capture_in("hackrf", name)?)
+}
+
+/// A tracked TDD cell of a HackRF capture: [`check_mib`], and pseudoranges (the receiver's
+/// 10 Hz output gives one in 80 ms).
+fn check_hackrf(c: &serde_json::Value) {
+    check_mib(c, "TDD");
+    assert!(c["pseudoranges"].as_u64().is_some_and(|n| n >= 1), "{c:#}");
+}
+
+#[test]
+fn home_capture_decodes_sib1_of_its_tdd_cell() {
+    let Some(cells) = hackrf("f2585_s19.2_bw20_0.08s_hackrf_home") else {
+        return;
+    };
+    let c = cell(&cells, 144);
+    check_hackrf(c);
+    assert_eq!(c["plmns"], serde_json::json!(["460-00"]), "{c:#}");
+    assert_eq!(
+        c["tdd_config"],
+        serde_json::json!({"subframe_assignment": 2, "special_subframe_patterns": 7}),
+        "{c:#}"
+    );
+    check_hackrf(cell(&cells, 397));
+}
+
+#[test]
+fn should_capture_decodes_the_mib_of_pci_397() {
+    let Some(cells) = hackrf("f2585_s19.2_bw20_0.08s_hackrf_home_should") else {
+        return;
+    };
+    check_hackrf(cell(&cells, 397));
 }

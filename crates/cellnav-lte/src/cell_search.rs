@@ -13,7 +13,7 @@ use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, pss_symbols};
 use crate::known_sss::{detect_known_sss, pss_pair_cfo};
 use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
-use crate::pbch_rx::{MibDecode, decode_pbch};
+use crate::pbch_rx::{MibDecode, decode_pbch, decode_pbch_combined, pbch_frame};
 use crate::pss::{pss_sequence, pss_subcarrier, pss_time_domain};
 use crate::pss_search::{PssPeak, decimate, pss_peaks_for, top_candidates};
 use crate::sss::{SssSubframe, sss_sequence};
@@ -393,7 +393,10 @@ pub(crate) fn refine_pss_sample(
 }
 
 /// Removes the CFO found by [`search_cell`] and decodes the MIB of the first complete
-/// subframe 0 in the buffer (trying every frame start `frame_start + j * 10 ms` inside it).
+/// subframe 0 in the buffer (trying every frame start `frame_start + j * 10 ms (1 + epsilon)`
+/// inside it, `epsilon` the cell's sampling-clock offset); when no frame decodes alone, the
+/// frames of each 40 ms period are combined ([`decode_pbch_combined`]: up to 6 dB for a weak
+/// cell).
 pub fn decode_mib(
     samples: &[Complex32],
     fft_size: usize,
@@ -406,21 +409,33 @@ pub fn decode_mib(
     // The first frame start from which slot 1 can be demodulated; a start a few samples
     // before the buffer (a frame that begins with the capture) still works.
     let slot = timing.slot_len() as i64;
-    let mut start = cell.frame_start.rem_euclid(frame_len);
-    if start > frame_len - slot {
-        start -= frame_len;
+    let mut first = cell.frame_start.rem_euclid(frame_len);
+    if first > frame_len - slot {
+        first -= frame_len;
     }
+    let drifted = frame_len as f64 * (1.0 + cell.sampling_offset_ppm * 1e-6);
     let mut last_err = LteError::NotEnoughSamples {
         stage: "PBCH (slot 1 of subframe 0)",
-        needed: (start + 2 * slot).max(0) as usize,
+        needed: (first + 2 * slot).max(0) as usize,
         got: samples.len(),
     };
-    while start + 2 * slot <= y.len() as i64 {
+    let mut frames = Vec::new();
+    for j in 0.. {
+        let start = first + (j as f64 * drifted).round() as i64;
+        if start + 2 * slot > y.len() as i64 {
+            break;
+        }
         match decode_pbch(&y, start, fft_size, cell.cell_id, cell.cp) {
             Ok(d) => return Ok(d),
             Err(e) => last_err = e,
         }
-        start += frame_len;
+        match pbch_frame(&y, start, fft_size, cell.cell_id, cell.cp) {
+            Ok(f) => frames.push(f),
+            Err(e) => last_err = e,
+        }
+    }
+    if frames.len() >= 2 {
+        return decode_pbch_combined(&frames, cell.cell_id, cell.cp);
     }
     Err(last_err)
 }

@@ -26,6 +26,57 @@ pub enum DuplexMode {
     Tdd,
 }
 
+/// What a subframe of a TDD frame carries (TS 36.211 Table 4.2-2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SubframeKind {
+    /// A downlink subframe.
+    Downlink,
+    /// A special subframe (DwPTS, guard period, UpPTS).
+    Special,
+    /// An uplink subframe.
+    Uplink,
+}
+
+/// TS 36.211 Table 4.2-2, one row per uplink-downlink configuration: `D`, `S`, `U`.
+const UL_DL_TABLE: [&[u8; 10]; 7] = [
+    b"DSUUUDSUUU",
+    b"DSUUDDSUUD",
+    b"DSUDDDSUDD",
+    b"DSUUUDDDDD",
+    b"DSUUDDDDDD",
+    b"DSUDDDDDDD",
+    b"DSUUUDSUUD",
+];
+
+/// A TDD uplink-downlink configuration 0..=6 (TS 36.211 Table 4.2-2; `subframeAssignment` of
+/// SIB1's `tdd-Config`, TS 36.331 §6.3.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct UlDlConfig(pub(crate) u8);
+
+impl UlDlConfig {
+    /// Configuration `n` (0..=6).
+    pub fn new(n: u8) -> Result<Self, LteError> {
+        if n > 6 {
+            return Err(invalid("uplink-downlink configuration", n, "0..=6"));
+        }
+        Ok(Self(n))
+    }
+
+    /// The configuration number.
+    pub fn number(self) -> u8 {
+        self.0
+    }
+
+    /// What subframe `subframe` (taken modulo 10) carries.
+    pub fn subframe_kind(self, subframe: usize) -> SubframeKind {
+        match UL_DL_TABLE[usize::from(self.0)][subframe % 10] {
+            b'D' => SubframeKind::Downlink,
+            b'S' => SubframeKind::Special,
+            _ => SubframeKind::Uplink,
+        }
+    }
+}
+
 /// An OFDM symbol of the frame: slot `0..20` and symbol `l` within it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct SymbolIndex {
@@ -147,6 +198,37 @@ impl FrameTiming {
 #[allow(clippy::needless_range_loop)] // index loops mirror the standard's formulas
 mod tests {
     use super::*;
+
+    #[test]
+    fn ul_dl_configurations_of_table_4_2_2() {
+        // Subframes 0 and 5 are downlink, 1 special and 2 uplink in every configuration.
+        for n in 0..=6 {
+            let c = UlDlConfig::new(n).unwrap();
+            assert_eq!(c.subframe_kind(0), SubframeKind::Downlink);
+            assert_eq!(c.subframe_kind(5), SubframeKind::Downlink);
+            assert_eq!(c.subframe_kind(1), SubframeKind::Special);
+            assert_eq!(c.subframe_kind(2), SubframeKind::Uplink);
+        }
+        // Downlink subframes per frame: 2, 4, 6, 6, 7, 8, 3 (with 1 or 2 special ones).
+        let dl: Vec<usize> = (0..=6)
+            .map(|n| {
+                let c = UlDlConfig::new(n).unwrap();
+                (0..10)
+                    .filter(|&s| c.subframe_kind(s) == SubframeKind::Downlink)
+                    .count()
+            })
+            .collect();
+        assert_eq!(dl, vec![2, 4, 6, 6, 7, 8, 3]);
+        assert_eq!(
+            UlDlConfig::new(2).unwrap().subframe_kind(6),
+            SubframeKind::Special
+        );
+        assert_eq!(
+            UlDlConfig::new(3).unwrap().subframe_kind(6),
+            SubframeKind::Downlink
+        );
+        assert!(UlDlConfig::new(7).is_err());
+    }
 
     #[test]
     fn fdd_pss_useful_part_at_sample_832_at_1_92_msps() {

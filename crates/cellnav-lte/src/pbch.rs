@@ -118,39 +118,64 @@ pub fn bch_decode_frame(
     cell_id: u16,
     cp: CyclicPrefix,
 ) -> Result<Vec<BchDecoded>, LteError> {
+    let mut found = Vec::new();
+    for offset in 0..4 {
+        found.extend(bch_decode_frames(&[soft], offset, cell_id, cp)?);
+    }
+    Ok(found)
+}
+
+/// Decodes the soft bits of consecutive frames of one 40 ms period, the first at position
+/// `offset` (`SFN mod 4`) of it: frame `k` fills quarter `offset + k` of the `E` rate-matched
+/// bits (TS 36.211 §6.6.1, §6.6.4), the quarters not received stay at zero. Combining the
+/// frames of a period gains up to 6 dB over one frame (TS 36.212 §5.3.1: one codeword sent over
+/// four frames). Returns the decodes whose CRC matches one of the three masks.
+pub fn bch_decode_frames(
+    frames: &[&[f32]],
+    offset: usize,
+    cell_id: u16,
+    cp: CyclicPrefix,
+) -> Result<Vec<BchDecoded>, LteError> {
     let per_frame = pbch_bits_per_frame(cp);
-    if soft.len() != per_frame {
+    if frames.is_empty() || offset + frames.len() > 4 {
+        return Err(invalid(
+            "PBCH frames",
+            format!("{} from offset {offset}", frames.len()),
+            "1 to 4 frames inside one 40 ms period",
+        ));
+    }
+    if let Some(f) = frames.iter().find(|f| f.len() != per_frame) {
         return Err(LteError::BadLength {
             field: "soft",
-            got: soft.len(),
+            got: f.len(),
             expected: per_frame,
         });
     }
     let code = lte_code()?;
     let scr = pbch_scrambling(cell_id, cp);
-    let mut found = Vec::new();
-    for offset in 0..4 {
-        let mut full = vec![0.0f32; pbch_e(cp)];
+    let mut full = vec![0.0f32; pbch_e(cp)];
+    for (k, soft) in frames.iter().enumerate() {
         for (i, s) in soft.iter().enumerate() {
-            let j = offset * per_frame + i;
+            let j = (offset + k) * per_frame + i;
             full[j] = if scr[j] == 0 { *s } else { -*s };
         }
-        let coded = rate_dematch(&full, BCH_CODED_INPUT);
-        let bits = code
-            .decode_tail_biting(&coded)
-            .map_err(|e| LteError::Dsp(e.to_string()))?;
-        let crc = CRC16_LTE.compute_bits(&bits[..MIB_BITS]) as u16;
-        let got = bits[MIB_BITS..]
-            .iter()
-            .fold(0u16, |acc, &b| (acc << 1) | b as u16);
-        for n_ports in [1, 2, 4] {
-            if crc ^ got == crc_mask(n_ports)? {
-                found.push(BchDecoded {
-                    mib_bits: bits[..MIB_BITS].to_vec(),
-                    n_ports,
-                    block_offset: offset,
-                });
-            }
+    }
+    let coded = rate_dematch(&full, BCH_CODED_INPUT);
+    let bits = code
+        .decode_tail_biting(&coded)
+        .map_err(|e| LteError::Dsp(e.to_string()))?;
+    let crc = CRC16_LTE.compute_bits(&bits[..MIB_BITS]) as u16;
+    let got = bits[MIB_BITS..]
+        .iter()
+        .fold(0u16, |acc, &b| (acc << 1) | b as u16);
+    let mut found = Vec::new();
+    for n_ports in [1, 2, 4] {
+        if crc ^ got == crc_mask(n_ports)? {
+            found.push(BchDecoded {
+                mib_bits: bits[..MIB_BITS].to_vec(),
+                n_ports,
+                block_offset: offset,
+            });
         }
     }
     Ok(found)
@@ -203,6 +228,61 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// At Es/N0 = -10 dB per coded bit one frame holds 480 coded bits of the 40 (24 MIB + 16
+    /// CRC): Eb/N0 = 0.8 dB, below what the K = 7 rate-1/3 code needs for a 40-bit block;
+    /// the four frames of the period give 6.8 dB, well above it.
+    #[test]
+    fn four_frames_of_a_period_decode_where_one_does_not() {
+        let cp = CyclicPrefix::Normal;
+        let e = bch_encode(&payload(), 2, 77, cp).unwrap();
+        let sigma = 10f32.sqrt();
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (mut single, mut combined) = (0, 0);
+        let trials = 20;
+        for _ in 0..trials {
+            let soft: Vec<f32> = e
+                .iter()
+                .map(|&b| {
+                    let n = (-2.0 * uniform().ln()).sqrt()
+                        * (2.0 * std::f64::consts::PI * uniform()).cos();
+                    1.0 - 2.0 * b as f32 + sigma * n as f32
+                })
+                .collect();
+            let frames: Vec<&[f32]> = soft.chunks(480).collect();
+            let good =
+                |d: &[BchDecoded]| d.iter().any(|d| d.mib_bits == payload() && d.n_ports == 2);
+            if good(&bch_decode_frames(&frames[..1], 0, 77, cp).unwrap()) {
+                single += 1;
+            }
+            if good(&bch_decode_frames(&frames, 0, 77, cp).unwrap()) {
+                combined += 1;
+            }
+        }
+        assert!(
+            single <= trials / 2,
+            "one frame decoded {single} of {trials}"
+        );
+        assert!(
+            combined >= trials - 1,
+            "four frames decoded {combined} of {trials}"
+        );
+        // Frames 2 and 3 alone, at offset 2.
+        let clean: Vec<f32> = e.iter().map(|&b| 1.0 - 2.0 * b as f32).collect();
+        let two: Vec<&[f32]> = clean[960..].chunks(480).collect();
+        assert_eq!(
+            bch_decode_frames(&two, 2, 77, cp).unwrap()[0].mib_bits,
+            payload()
+        );
+        assert!(bch_decode_frames(&two, 3, 77, cp).is_err());
+        assert!(bch_decode_frames(&[], 0, 77, cp).is_err());
     }
 
     #[test]

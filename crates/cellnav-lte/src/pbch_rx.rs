@@ -10,7 +10,9 @@ use crate::error::LteError;
 use crate::frame::SymbolIndex;
 use crate::mib::Mib;
 use crate::ofdm::{CyclicPrefix, Ofdm};
-use crate::pbch::{bch_decode_frame, qpsk_soft};
+use crate::pbch::{
+    BchDecoded, bch_decode_frame, bch_decode_frames, bch_encode, pbch_bits_per_frame, qpsk_soft,
+};
 use crate::pbch_mapping::pbch_resource_elements;
 use crate::transmit_diversity::combine;
 use num_complex::Complex32;
@@ -30,12 +32,21 @@ pub struct MibDecode {
     pub port_coherence: [f32; 4],
 }
 
+/// The PBCH of one frame, demodulated and combined under each port-count hypothesis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PbchFrame {
+    /// Soft bits (`E/4`, scrambled, bit 0 positive, normalised to a mean magnitude of 1) after
+    /// SFBC combining for 1, 2 and 4 ports.
+    pub soft: [Vec<f32>; 3],
+    /// CRS coherence of ports 0..=3.
+    pub port_coherence: [f32; 4],
+}
+
+/// The port counts of [`PbchFrame::soft`].
+const PORT_HYPOTHESES: [usize; 3] = [1, 2, 4];
+
 /// Decodes the PBCH of the frame starting at sample `frame_start` (FFT size `fft_size`, i.e.
 /// sample rate `fft_size * 15 kHz`, carrier offset already removed).
-///
-/// The FFT windows are advanced by a quarter of the CP into the prefix (a timing estimate a
-/// sample late would otherwise cut into the next symbol); the resulting linear phase across
-/// subcarriers is part of the CRS channel estimate.
 pub fn decode_pbch(
     samples: &[Complex32],
     frame_start: i64,
@@ -43,6 +54,92 @@ pub fn decode_pbch(
     cell_id: u16,
     cp: CyclicPrefix,
 ) -> Result<MibDecode, LteError> {
+    let frame = pbch_frame(samples, frame_start, fft_size, cell_id, cp)?;
+    let mut tried = 0;
+    for (h, &n_ports) in PORT_HYPOTHESES.iter().enumerate() {
+        tried += 4;
+        for d in bch_decode_frame(&frame.soft[h], cell_id, cp)? {
+            if d.n_ports == n_ports {
+                return mib_decode(&d, frame.port_coherence);
+            }
+        }
+    }
+    Err(LteError::PbchCrcFailed { hypotheses: tried })
+}
+
+fn mib_decode(d: &BchDecoded, port_coherence: [f32; 4]) -> Result<MibDecode, LteError> {
+    let mib = Mib::from_bits(&d.mib_bits)?;
+    Ok(MibDecode {
+        sfn: mib.sfn(d.block_offset),
+        mib,
+        n_ports: d.n_ports,
+        block_offset: d.block_offset,
+        port_coherence,
+    })
+}
+
+/// Decodes the MIB from consecutive frames (`frames[j]` the PBCH of the frame 10 ms after
+/// `frames[j - 1]`) when no frame decodes alone: for every first frame and every position of
+/// it in its 40 ms period, the frames up to the end of that period are combined
+/// ([`bch_decode_frames`]). A decode is taken only when its port count is the one combined
+/// for and, re-encoded, it agrees (positive correlation) with every frame it combined, so a
+/// frame the CRC check did not weigh cannot hide behind the others. `sfn` is that of the
+/// first frame combined.
+pub fn decode_pbch_combined(
+    frames: &[PbchFrame],
+    cell_id: u16,
+    cp: CyclicPrefix,
+) -> Result<MibDecode, LteError> {
+    let per_frame = pbch_bits_per_frame(cp);
+    let mut tried = 0;
+    for first in 0..frames.len() {
+        for offset in 0..4 {
+            let n = (4 - offset).min(frames.len() - first);
+            if n < 2 {
+                continue;
+            }
+            for (h, &n_ports) in PORT_HYPOTHESES.iter().enumerate() {
+                tried += 1;
+                let soft: Vec<&[f32]> = frames[first..first + n]
+                    .iter()
+                    .map(|f| f.soft[h].as_slice())
+                    .collect();
+                for d in bch_decode_frames(&soft, offset, cell_id, cp)? {
+                    if d.n_ports != n_ports {
+                        continue;
+                    }
+                    let e = bch_encode(&d.mib_bits, n_ports, cell_id, cp)?;
+                    let agrees = soft.iter().enumerate().all(|(k, f)| {
+                        let q = &e[(offset + k) * per_frame..(offset + k + 1) * per_frame];
+                        f.iter()
+                            .zip(q)
+                            .map(|(s, &b)| s * (1.0 - 2.0 * f32::from(b)))
+                            .sum::<f32>()
+                            > 0.0
+                    });
+                    if agrees {
+                        return mib_decode(&d, frames[first].port_coherence);
+                    }
+                }
+            }
+        }
+    }
+    Err(LteError::PbchCrcFailed { hypotheses: tried })
+}
+
+/// Demodulates the PBCH of the frame starting at sample `frame_start` and combines it under
+/// each port-count hypothesis.
+///
+/// The FFT windows are advanced by a quarter of the CP into the prefix (a timing estimate a
+/// sample late would otherwise cut into the next symbol); the resulting linear phase across
+/// subcarriers is part of the CRS channel estimate.
+pub fn pbch_frame(
+    samples: &[Complex32],
+    frame_start: i64,
+    fft_size: usize,
+    cell_id: u16,
+    cp: CyclicPrefix,
+) -> Result<PbchFrame, LteError> {
     let ofdm = Ofdm::new(fft_size, 6, cp)?;
     let slot_len = ofdm.slot_len();
     let backoff = ofdm.cp_len(1) / 4;
@@ -88,8 +185,8 @@ pub fn decode_pbch(
     let pbch_grid: Vec<Vec<Complex32>> = (0..4).map(|l| demod(1, l)).collect::<Result<_, _>>()?;
     let res = pbch_resource_elements(cell_id, cp);
     let r: Vec<Complex32> = res.iter().map(|re| pbch_grid[re.l][re.k]).collect();
-    let mut tried = 0;
-    for n_ports in [1usize, 2, 4] {
+    let mut soft: [Vec<f32>; 3] = Default::default();
+    for (out, &n_ports) in soft.iter_mut().zip(&PORT_HYPOTHESES) {
         let h: Vec<Vec<Complex32>> = channels[..n_ports]
             .iter()
             .map(|ch| res.iter().map(|re| ch.h[re.k]).collect())
@@ -97,23 +194,13 @@ pub fn decode_pbch(
         let x = combine(&r, &h, n_ports)?;
         // Normalise so the soft values are O(1) whatever the input scale.
         let scale = x.iter().map(|v| v.norm()).sum::<f32>() / x.len().max(1) as f32;
-        let soft: Vec<f32> = qpsk_soft(&x)
+        *out = qpsk_soft(&x)
             .iter()
             .map(|v| v / scale.max(f32::MIN_POSITIVE))
             .collect();
-        tried += 4;
-        for d in bch_decode_frame(&soft, cell_id, cp)? {
-            if d.n_ports == n_ports {
-                let mib = Mib::from_bits(&d.mib_bits)?;
-                return Ok(MibDecode {
-                    sfn: mib.sfn(d.block_offset),
-                    mib,
-                    n_ports,
-                    block_offset: d.block_offset,
-                    port_coherence,
-                });
-            }
-        }
     }
-    Err(LteError::PbchCrcFailed { hypotheses: tried })
+    Ok(PbchFrame {
+        soft,
+        port_coherence,
+    })
 }

@@ -1,7 +1,8 @@
 //! System information broadcast by the simulated eNodeB (chapter Section 6.2.2): SIB1 and the
 //! SystemInformation message carrying SIB4 (the intra-frequency neighbour PCIs), each as a
 //! PCFICH (CFI), an SI-RNTI PDCCH with DCI format 1A in the common search space and the PDSCH
-//! it schedules, added to a frame of [`crate::transmitter::build_frame`] (FDD only).
+//! it schedules, added to a frame of [`crate::transmitter::build_frame`] (FDD, or TDD in the
+//! transmitter's configuration 1 frame, which SIB1's `tdd-Config` must announce).
 //!
 //! Schedule (TS 36.331 §5.2.1.2, §5.2.3):
 //! - SIB1 in subframe 5 of every even SFN, redundancy version `RV = ceil(3 k / 2) mod 4`,
@@ -27,12 +28,12 @@ use crate::control::modulation::Modulation;
 use crate::control::pcfich::map_pcfich;
 use crate::control::pdcch::{PdcchLayout, PdcchTx, map_pdcch};
 use crate::control::pdsch::{SlotPrbs, localized, map_pdsch, pdsch_g_bits};
-use crate::control::{ControlConfig, SI_RNTI, SubframeGrid, control_symbols};
+use crate::control::{ControlConfig, FrameStructure, SI_RNTI, SubframeGrid, control_symbols};
 use crate::crs::is_crs_re;
 use crate::dlsch::tbs::transport_block_size;
 use crate::dlsch::{DlschConfig, encode_transport_block};
 use crate::error::{LteError, invalid};
-use crate::frame::DuplexMode;
+use crate::frame::{DuplexMode, SubframeKind, UlDlConfig};
 use crate::transmitter::{CellConfig, FrameGrid, build_frame};
 use cellnav_rrc::{
     BcchDlSchMessage, PlmnIdentity, PlmnInfo, SchedulingInfo, Sib1, Sib4, SibType, SibTypeAndInfo,
@@ -192,9 +193,7 @@ pub fn add_system_information(
     si: &SiBroadcast,
     sfn: u16,
 ) -> Result<Vec<SiTransmission>, LteError> {
-    if cfg.duplex != DuplexMode::Fdd {
-        return Err(invalid("duplex", "TDD", "FDD for the SI broadcast"));
-    }
+    frame_structure(cfg, si)?;
     if sfn >= 1024 {
         return Err(invalid("sfn", sfn, "0..=1023"));
     }
@@ -223,6 +222,26 @@ fn bytes_to_bits(bytes: &[u8]) -> Vec<u8> {
         .collect()
 }
 
+/// The frame structure of the broadcast: FDD, or the TDD frame of
+/// [`crate::transmitter::build_frame`] (downlink subframes 0, 4, 5 and 9, a 3-symbol DwPTS in
+/// 1 and 6: uplink-downlink configuration 1, special subframe pattern 0), which SIB1's
+/// `tdd-Config` must then announce.
+fn frame_structure(cfg: &CellConfig, si: &SiBroadcast) -> Result<FrameStructure, LteError> {
+    match (cfg.duplex, si.sib1.tdd_config) {
+        (DuplexMode::Fdd, None) => Ok(FrameStructure::Fdd),
+        (DuplexMode::Tdd, Some(t))
+            if t.subframe_assignment == 1 && t.special_subframe_patterns == 0 =>
+        {
+            Ok(FrameStructure::Tdd(UlDlConfig::new(1)?))
+        }
+        (d, t) => Err(invalid(
+            "SIB1 tdd-Config",
+            format!("{t:?} on a {d:?} cell"),
+            "none on FDD; subframe assignment 1, special subframes 0 on TDD (the simulated frame)",
+        )),
+    }
+}
+
 fn place(
     grid: &mut FrameGrid,
     cfg: &CellConfig,
@@ -240,8 +259,16 @@ fn place(
         cp: cfg.cp,
         phich_duration: cfg.mib.phich_duration,
         phich_resource: cfg.mib.phich_resource,
+        frame: frame_structure(cfg, si)?,
     };
     ctl.validate()?;
+    if ctl.frame.subframe_kind(sf) != SubframeKind::Downlink {
+        return Err(invalid(
+            "SI subframe",
+            sf,
+            "a downlink subframe of the TDD configuration",
+        ));
+    }
     let n_ctrl = control_symbols(si.cfi, n_rb)?;
     // TBS column N_PRB^1A: 2, else 3 (TS 36.213 §7.1.7.2.1).
     let mut chosen = None;
@@ -292,7 +319,7 @@ fn place(
             n_soft_bits: None,
         },
     )?;
-    let layout = PdcchLayout::new(&ctl, n_ctrl)?;
+    let layout = PdcchLayout::new(&ctl, n_ctrl, sf)?;
     let level = if layout.n_cce >= 8 { 8 } else { 4 };
     if layout.n_cce < level {
         return Err(invalid(
@@ -309,8 +336,9 @@ fn place(
         ndi: false,
         rv,
         tpc: if n_1a == 3 { 1 } else { 0 },
+        dai: 0,
     });
-    let dci_coded = dci_encode(&pack(&dci, n_rb)?, SI_RNTI, 72 * level)?;
+    let dci_coded = dci_encode(&pack(&dci, n_rb, ctl.frame.duplex())?, SI_RNTI, 72 * level)?;
     let n_symb = cfg.cp.symbols_per_slot();
     let first = 2 * sf * n_symb;
     let mut subs: Vec<SubframeGrid> = grid

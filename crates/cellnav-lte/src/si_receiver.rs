@@ -13,6 +13,7 @@
 
 use crate::channel::Channel;
 use crate::control::decode::find_system_information_in;
+use crate::frame::UlDlConfig;
 use cellnav_rrc::{BcchDlSchMessage, Sib1, Sib4, decode_bcch_dl_sch};
 use num_complex::Complex32;
 
@@ -117,9 +118,16 @@ pub(crate) fn decode_si(
     st.subframes += n_sub;
     // Before SIB1 only its subframe (5, TS 36.331 §5.2.1.2) is searched; then every one (the
     // SI windows SIB1 announces).
+    // A TDD cell's SIB1 says which subframes are downlink (TS 36.331 §6.3.8 `tdd-Config`).
     let sib1_known = st.info.is_some();
-    let found = find_system_information_in(slice, fft, &cell, mib, |sf| sib1_known || sf == 5)
-        .unwrap_or_default();
+    let ul_dl = st
+        .info
+        .as_ref()
+        .and_then(|i| i.sib1.tdd_config)
+        .and_then(|t| UlDlConfig::new(t.subframe_assignment).ok());
+    let found =
+        find_system_information_in(slice, fft, &cell, mib, ul_dl, |sf| sib1_known || sf == 5)
+            .unwrap_or_default();
     let mut changed = false;
     for (_, si) in found.iter().filter(|(_, si)| si.crc_ok) {
         match decode_bcch_dl_sch(&si.tb_bytes) {

@@ -8,13 +8,13 @@ use common::read_cf32;
 
 use cellnav_lte::cell_search::{CellSearchConfig, decode_mib, search_cell};
 use cellnav_lte::cfo::mix;
-use cellnav_lte::control::ControlConfig;
 use cellnav_lte::control::dci::Dci;
 use cellnav_lte::control::decode::{
     decode_si_control, decode_system_information, demodulate_first_slot, demodulate_subframe,
 };
 use cellnav_lte::control::equalizer::estimate_subframe_channel;
 use cellnav_lte::control::pcfich::decode_pcfich;
+use cellnav_lte::control::{ControlConfig, FrameStructure};
 use cellnav_lte::mib::{PhichDuration, PhichResource};
 use cellnav_lte::ofdm::CyclicPrefix;
 use num_complex::Complex32;
@@ -40,6 +40,7 @@ fn signal_10m_pcfich_gives_cfi_1_as_srsran_tests_it() {
         cp: cell.cp,
         phich_duration: PhichDuration::Normal,
         phich_resource: PhichResource::One,
+        frame: FrameStructure::Fdd,
     };
     let grid = demodulate_first_slot(&y, cell.frame_start, 1024, 50, cell.cp, 0).unwrap();
     let ch = estimate_subframe_channel(&grid, &cfg, 0).unwrap();
@@ -72,6 +73,7 @@ fn amarisoft_si_rnti_dci_1a() {
         cp: CyclicPrefix::Normal,
         phich_duration: mib.mib.phich_duration,
         phich_resource: mib.mib.phich_resource,
+        frame: FrameStructure::Fdd,
     };
     let mut found = Vec::new();
     for sf in 0..10 {
@@ -160,13 +162,14 @@ fn signal_10m_two_port_pdcch_carries_a_format_0_grant() {
         cp: cell.cp,
         phich_duration: PhichDuration::Normal,
         phich_resource: PhichResource::One,
+        frame: FrameStructure::Fdd,
     };
     let grid = demodulate_first_slot(&y, cell.frame_start, 1024, 50, cell.cp, 0).unwrap();
     let ch = estimate_subframe_channel(&grid, &cfg, 0).unwrap();
-    let layout = PdcchLayout::new(&cfg, 1).unwrap();
+    let layout = PdcchLayout::new(&cfg, 1, 0).unwrap();
     assert_eq!(layout.n_cce, 8);
     let soft = pdcch_soft_bits(&grid, &ch, &cfg, &layout, 0).unwrap();
-    let a = dci_bits(DciFormat::Format1A, 50).unwrap();
+    let a = dci_bits(DciFormat::Format1A, 50, cellnav_lte::frame::DuplexMode::Fdd).unwrap();
     assert_eq!(a, 27);
     let code = cellnav_dsp::conv::ConvCode::new(7, &[0o133, 0o171, 0o165]).unwrap();
     let mut found = Vec::new();

@@ -14,9 +14,10 @@ use cellnav_lte::control::pdcch::{PdcchLayout, PdcchTx, map_pdcch};
 use cellnav_lte::control::pdsch::{
     SlotPrbs, localized, map_pdsch, pdsch_elements, pdsch_soft_bits,
 };
-use cellnav_lte::control::{ControlConfig, SI_RNTI, SubframeGrid, control_symbols};
+use cellnav_lte::control::{ControlConfig, FrameStructure, SI_RNTI, SubframeGrid, control_symbols};
 use cellnav_lte::crs::crs_elements;
 use cellnav_lte::dlsch::{DlschConfig, encode_transport_block};
+use cellnav_lte::frame::DuplexMode;
 use cellnav_lte::mib::{PhichDuration, PhichResource};
 use cellnav_lte::ofdm::{CyclicPrefix, Ofdm};
 use num_complex::Complex32;
@@ -54,6 +55,7 @@ fn config(cell_id: u16, n_rb: usize, n_ports: usize) -> ControlConfig {
         cp: CyclicPrefix::Normal,
         phich_duration: PhichDuration::Normal,
         phich_resource: PhichResource::One,
+        frame: FrameStructure::Fdd,
     }
 }
 
@@ -124,8 +126,13 @@ fn transmit(
 ) -> Sent {
     let mut grids = crs_grids(cfg, sf);
     map_pcfich(&mut grids, cfg, cfi, sf).unwrap();
-    let layout = PdcchLayout::new(cfg, control_symbols(cfi, cfg.n_rb).unwrap()).unwrap();
-    let bits = dci_encode(&pack(dci, cfg.n_rb).unwrap(), rnti, 72 * level).unwrap();
+    let layout = PdcchLayout::new(cfg, control_symbols(cfi, cfg.n_rb).unwrap(), sf).unwrap();
+    let bits = dci_encode(
+        &pack(dci, cfg.n_rb, cfg.frame.duplex()).unwrap(),
+        rnti,
+        72 * level,
+    )
+    .unwrap();
     let first_cce = if layout.n_cce >= 2 * level { level } else { 0 };
     map_pdcch(&mut grids, cfg, &layout, sf, &[PdcchTx { first_cce, bits }]).unwrap();
     let prbs = localized(&prbs);
@@ -148,7 +155,7 @@ fn cfi_dci_and_pdsch_round_trip_for_every_port_count_bandwidth_and_cfi() {
             for cfi in 1..=3u8 {
                 let cfg = config(cell_id, n_rb, n_ports);
                 let sf = (cfi as usize * 3 + n_ports) % 10;
-                let n_cce = PdcchLayout::new(&cfg, control_symbols(cfi, n_rb).unwrap())
+                let n_cce = PdcchLayout::new(&cfg, control_symbols(cfi, n_rb).unwrap(), sf)
                     .unwrap()
                     .n_cce;
                 let level = if n_cce >= 8 { 8 } else { 4 };
@@ -172,6 +179,7 @@ fn cfi_dci_and_pdsch_round_trip_for_every_port_count_bandwidth_and_cfi() {
                         ndi: false,
                         rv: 1,
                         tpc: 1,
+                        dai: 0,
                     })
                 };
                 // SNR 20 dB per element: signal power about |a|^2 per port.
@@ -234,6 +242,7 @@ fn every_modulation_at_high_snr_is_error_free() {
             ndi: false,
             rv: 0,
             tpc: 0,
+            dai: 0,
         });
         for m in [Modulation::Qpsk, Modulation::Qam16, Modulation::Qam64] {
             let s = transmit(
@@ -268,6 +277,7 @@ fn wrong_rnti_fails_the_crc_and_noise_alone_finds_nothing() {
         ndi: false,
         rv: 0,
         tpc: 0,
+        dai: 0,
     });
     let s = transmit(
         &cfg,
@@ -317,7 +327,7 @@ fn bad_inputs_are_errors() {
     assert!(decode_si_control(&short, &cfg, 0).is_err());
     let mut grids = crs_grids(&cfg, 0);
     assert!(map_pcfich(&mut grids, &cfg, 4, 0).is_err());
-    let layout = PdcchLayout::new(&cfg, 4).unwrap();
+    let layout = PdcchLayout::new(&cfg, 4, 0).unwrap();
     let bad = PdcchTx {
         first_cce: 4,
         bits: vec![0; 288],
@@ -336,7 +346,7 @@ fn bad_inputs_are_errors() {
         )
         .is_err()
     );
-    assert!(dci_bits(DciFormat::Format1C, 111).is_err());
+    assert!(dci_bits(DciFormat::Format1C, 111, DuplexMode::Fdd).is_err());
     assert!(demodulate_subframe(&[ZERO; 100], 0, 128, 6, CyclicPrefix::Normal, 0).is_err());
 }
 
@@ -354,11 +364,12 @@ fn time_domain_subframe_through_ofdm() {
         ndi: false,
         rv: 0,
         tpc: 0,
+        dai: 0,
     });
     let mut grids = crs_grids(&cfg, 5);
     map_pcfich(&mut grids, &cfg, 3, 5).unwrap();
-    let layout = PdcchLayout::new(&cfg, 4).unwrap();
-    let bits = dci_encode(&pack(&dci, 6).unwrap(), SI_RNTI, 288).unwrap();
+    let layout = PdcchLayout::new(&cfg, 4, 0).unwrap();
+    let bits = dci_encode(&pack(&dci, 6, DuplexMode::Fdd).unwrap(), SI_RNTI, 288).unwrap();
     map_pdcch(
         &mut grids,
         &cfg,
@@ -402,6 +413,7 @@ fn si_dcis(n_rb: usize) -> Vec<(Dci, u8)> {
         ndi: n_rb >= 50,
         rv: 2,
         tpc: 1,
+        dai: 0,
     };
     vec![
         (Dci::Format1A(a1(false)), 2),
@@ -454,8 +466,9 @@ fn system_information_transport_block_round_trip() {
             let coded = encode_transport_block(&tb, &dl).unwrap();
             let mut grids = crs_grids(&cfg, sf);
             map_pcfich(&mut grids, &cfg, cfi, sf).unwrap();
-            let layout = PdcchLayout::new(&cfg, control_symbols(cfi, n_rb).unwrap()).unwrap();
-            let bits = dci_encode(&pack(&dci, n_rb).unwrap(), SI_RNTI, 288).unwrap();
+            let layout = PdcchLayout::new(&cfg, control_symbols(cfi, n_rb).unwrap(), sf).unwrap();
+            let bits =
+                dci_encode(&pack(&dci, n_rb, DuplexMode::Fdd).unwrap(), SI_RNTI, 288).unwrap();
             map_pdcch(
                 &mut grids,
                 &cfg,
@@ -514,6 +527,7 @@ fn extended_cp_and_extended_phich_duration() {
             ndi: false,
             rv: 0,
             tpc: 0,
+            dai: 0,
         });
         let s = transmit(
             &cfg,

@@ -10,6 +10,7 @@
 
 use cellnav_lte::control::allocation::{distributed_prbs, riv_decode};
 use cellnav_lte::control::dci::{Dci, DciFormat, dci_bits, dci_decode, pack, unpack};
+use cellnav_lte::frame::DuplexMode;
 use proptest::prelude::*;
 
 /// The bandwidths of TS 36.101 (chapter Table 4), plus out-of-range values.
@@ -36,16 +37,21 @@ proptest! {
         bits in proptest::collection::vec(0u8..=1, 0..64),
         rb in 0usize..N_RB.len(),
         one_c in any::<bool>(),
+        tdd in any::<bool>(),
     ) {
         let n_rb = N_RB[rb];
         let format = if one_c { DciFormat::Format1C } else { DciFormat::Format1A };
-        if let Ok(dci) = unpack(&bits, format, n_rb) {
+        let duplex = if tdd { DuplexMode::Tdd } else { DuplexMode::Fdd };
+        if let Ok(dci) = unpack(&bits, format, n_rb, duplex) {
             // Value-level round trip (padding bits are written as the zeros TS 36.212
             // §5.3.3.1.3 prescribes and ignored on receipt, so the bits themselves may differ
             // there: the fuzzer found a 1A with a set padding bit).
-            let again = pack(&dci, n_rb).expect("an unpacked DCI packs");
+            let again = pack(&dci, n_rb, duplex).expect("an unpacked DCI packs");
             prop_assert_eq!(again.len(), bits.len());
-            prop_assert_eq!(unpack(&again, format, n_rb).expect("packed DCI unpacks"), dci);
+            prop_assert_eq!(
+                unpack(&again, format, n_rb, duplex).expect("packed DCI unpacks"),
+                dci
+            );
             let _ = match &dci {
                 Dci::Format1A(d) => d.allocation(n_rb).map(|_| ()),
                 Dci::Format1C(d) => d.allocation(n_rb).map(|_| ()),
@@ -82,10 +88,12 @@ proptest! {
         seed in any::<u64>(),
         flips in proptest::collection::vec(0usize..576, 0..40),
         level in prop_oneof![Just(4usize), Just(8usize)],
+        tdd in any::<bool>(),
     ) {
         let n_rb = N_RB[rb];
         let format = if one_c { DciFormat::Format1C } else { DciFormat::Format1A };
-        let a = dci_bits(format, n_rb).expect("size");
+        let duplex = if tdd { DuplexMode::Tdd } else { DuplexMode::Fdd };
+        let a = dci_bits(format, n_rb, duplex).expect("size");
         let mut state = seed | 1;
         let payload: Vec<u8> = (0..a)
             .map(|_| {

@@ -197,3 +197,60 @@ fn sib1_decodes_at_every_redundancy_version() {
         .collect();
     assert_eq!(got, vec![(0, true), (2, true), (3, true), (1, true)]);
 }
+
+/// A TDD cell (the transmitter's configuration 1 frame, SIB1 announcing it): SIB1 in subframe
+/// 5 and SIB4 in subframe 0 decode before the configuration is known (the PHICH hypotheses of
+/// subframes 0 and 5), and with it; announced wrongly (configuration 0: twice the PHICH groups
+/// of configuration 1's none in subframes 0 and 5) the PDCCH is not found.
+#[test]
+fn tdd_sib1_decodes_before_and_after_its_configuration_is_known() {
+    use cellnav_lte::control::decode::find_system_information_in;
+    use cellnav_lte::frame::UlDlConfig;
+    let mib = Mib::new(
+        Bandwidth::Mhz5,
+        PhichDuration::Normal,
+        PhichResource::One,
+        0,
+    )
+    .unwrap();
+    let cfg = CellConfig {
+        cell_id: 144,
+        cp: CyclicPrefix::Normal,
+        duplex: DuplexMode::Tdd,
+        n_ports: 2,
+        mib,
+    };
+    let mut si = SiBroadcast::new([4, 6, 0], &[0, 0], 4391, 0x0122_6401, &[145, 146]);
+    si.sib1.tdd_config = Some(cellnav_rrc::TddConfig {
+        subframe_assignment: 1,
+        special_subframe_patterns: 0,
+    });
+    si.sib1.freq_band = 38;
+    let (x, fft) = received(&cfg, &si, 5);
+    let cell = search_cell(&x, fft, &CellSearchConfig::default()).expect("TDD cell");
+    assert_eq!((cell.cell_id, cell.duplex), (144, DuplexMode::Tdd));
+    let mib_rx = decode_mib(&x, fft, &cell).expect("MIB");
+    let decoded = |ul_dl: Option<UlDlConfig>| -> Vec<(usize, BcchDlSchMessage)> {
+        find_system_information_in(&x, fft, &cell, &mib_rx, ul_dl, |_| true)
+            .unwrap()
+            .into_iter()
+            .filter(|(_, d)| d.crc_ok)
+            .map(|(sf, d)| (sf, decode_bcch_dl_sch(&d.tb_bytes).expect("BCCH-DL-SCH")))
+            .collect()
+    };
+    for known in [None, Some(UlDlConfig::new(1).unwrap())] {
+        let got = decoded(known);
+        let subframes: Vec<usize> = got.iter().map(|(sf, _)| *sf).collect();
+        assert_eq!(subframes, vec![0, 5], "{known:?}: {got:?}");
+        assert!(
+            matches!(&got[1].1, BcchDlSchMessage::Sib1(s) if *s == si.sib1),
+            "{got:?}"
+        );
+        assert!(
+            matches!(&got[0].1, BcchDlSchMessage::SystemInformation(m)
+                if m.sib4().map(|s| s.neighbour_ids()) == Some(vec![145, 146])),
+            "{got:?}"
+        );
+    }
+    assert!(decoded(Some(UlDlConfig::new(0).unwrap())).is_empty());
+}

@@ -224,3 +224,33 @@ fn real_recording_sib1_decodes() {
         bytes
     );
 }
+
+/// The SIB1 of a real TDD cell (band 38/41, 2585 MHz) that LTE-Cell-Scanner's authors decoded
+/// from a HackRF capture (`../shared/data/lte/hackrf/f2585_sib1.per`, skipped when absent). Its
+/// first fields as `SOURCE.md` there states them: PLMN 460-00, TAC 4391, cellIdentity
+/// 19031041 (0x1226401), tdd-Config present.
+#[test]
+fn real_tdd_sib1_from_a_hackrf_capture_decodes() {
+    let p = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/lte/hackrf/f2585_sib1.per");
+    let Ok(bytes) = std::fs::read(&p) else {
+        eprintln!("skipping: {} not found", p.display());
+        return;
+    };
+    assert_eq!(bytes, hex("7051800111271226401823594242041127db"));
+    let BcchDlSchMessage::Sib1(s) = decode_bcch_dl_sch(&bytes).expect("SIB1") else {
+        panic!("not a SIB1");
+    };
+    let plmn = &s.plmns[0].identity;
+    assert_eq!(
+        (plmn.mcc, plmn.mnc.as_slice()),
+        (Some([4, 6, 0]), &[0u8, 0][..])
+    );
+    assert_eq!((s.tac, s.cell_identity), (4391, 19_031_041));
+    let t = s.tdd_config.expect("tdd-Config");
+    assert!(
+        t.subframe_assignment <= 6 && t.special_subframe_patterns <= 8,
+        "{t:?}"
+    );
+    eprintln!("tdd-Config {t:?}, band {}", s.freq_band);
+}

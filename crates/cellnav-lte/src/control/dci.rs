@@ -6,7 +6,10 @@
 //! to `E = 72 L` bits for aggregation level `L` (§5.1.4.2).
 //!
 //! Sizes (FDD): format 0 is `14 + ceil(log2(N_RB (N_RB + 1) / 2))` bits and format 1A
-//! `15 + ceil(log2(N_RB (N_RB + 1) / 2))`; 1A is zero-padded up to format 0 when shorter, then
+//! `15 + ceil(log2(N_RB (N_RB + 1) / 2))`; TDD adds 2 bits to format 0 (UL index or downlink
+//! assignment index, §5.3.3.1.1) and 3 to format 1A (a fourth HARQ-process bit and the 2-bit
+//! downlink assignment index after the TPC command, §5.3.3.1.3); 1A is zero-padded up to
+//! format 0 when shorter, then
 //! both get one more zero when the size is one of the ambiguous sizes of Table 5.3.3.1.2-1
 //! ({12, 14, 16, 20, 24, 26, 32, 40, 44, 56}). Format 1C is `[1 gap bit if N_RB >= 50] +
 //! ceil(log2(N'_VRB (N'_VRB + 1) / 2)) + 5`, `N'_VRB = floor(N_VRB,gap1 / N_step)`
@@ -15,6 +18,7 @@
 
 use super::allocation::{Allocation, check_n_rb, n_step, n_vrb_distributed, riv_decode};
 use crate::error::{LteError, invalid};
+use crate::frame::DuplexMode;
 use crate::pbch::{LTE_CONV_GENERATORS, LTE_CONV_K};
 use crate::rate_match::{rate_dematch, rate_match};
 use cellnav_dsp::conv::ConvCode;
@@ -41,18 +45,32 @@ fn riv_bits(n: usize) -> usize {
     ceil_log2(n * (n + 1) / 2)
 }
 
-/// Payload size of DCI format 0 (FDD, before padding to 1A).
-pub fn format0_bits(n_rb: usize) -> Result<usize, LteError> {
-    check_n_rb(n_rb)?;
-    Ok(14 + riv_bits(n_rb))
+/// Extra bits TDD gives formats 0 and 1A.
+fn tdd_bits(duplex: DuplexMode, fdd: usize, tdd: usize) -> usize {
+    match duplex {
+        DuplexMode::Fdd => fdd,
+        DuplexMode::Tdd => tdd,
+    }
 }
 
-/// Payload size `A` of a format for an `n_rb` downlink (FDD), padding included.
-pub fn dci_bits(format: DciFormat, n_rb: usize) -> Result<usize, LteError> {
+/// Payload size of DCI format 0 (before padding to 1A).
+pub fn format0_bits(n_rb: usize, duplex: DuplexMode) -> Result<usize, LteError> {
+    check_n_rb(n_rb)?;
+    Ok(14 + tdd_bits(duplex, 0, 2) + riv_bits(n_rb))
+}
+
+/// HARQ process number bits of format 1A: 3 (FDD), 4 (TDD).
+fn harq_bits(duplex: DuplexMode) -> usize {
+    tdd_bits(duplex, 3, 4)
+}
+
+/// Payload size `A` of a format for an `n_rb` downlink, padding included.
+pub fn dci_bits(format: DciFormat, n_rb: usize, duplex: DuplexMode) -> Result<usize, LteError> {
     check_n_rb(n_rb)?;
     Ok(match format {
         DciFormat::Format1A => {
-            let mut a = (15 + riv_bits(n_rb)).max(format0_bits(n_rb)?);
+            let own = 15 + tdd_bits(duplex, 0, 3) + riv_bits(n_rb);
+            let mut a = own.max(format0_bits(n_rb, duplex)?);
             if AMBIGUOUS_SIZES.contains(&a) {
                 a += 1;
             }
@@ -65,7 +83,7 @@ pub fn dci_bits(format: DciFormat, n_rb: usize) -> Result<usize, LteError> {
     })
 }
 
-/// Fields of DCI format 1A (FDD).
+/// Fields of DCI format 1A.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Dci1A {
     /// Localized (false) or distributed (true) VRB assignment.
@@ -74,7 +92,7 @@ pub struct Dci1A {
     pub riv: u32,
     /// Modulation and coding scheme `I_MCS` (0..=31).
     pub mcs: u8,
-    /// HARQ process number (0..=7; reserved for SI-RNTI).
+    /// HARQ process number (0..=7 FDD, 0..=15 TDD; reserved for SI-RNTI).
     pub harq: u8,
     /// New data indicator (for SI-RNTI with `N_RB >= 50` and a distributed allocation: the
     /// gap, 1 = `N_gap,2`).
@@ -84,6 +102,8 @@ pub struct Dci1A {
     /// TPC command for PUCCH (0..=3). For SI/P/RA-RNTI its MSB is reserved and its LSB selects
     /// `N_PRB^1A` = 2 (0) or 3 (1) (TS 36.212 §5.3.3.1.3, TS 36.213 §7.1.7.2.1).
     pub tpc: u8,
+    /// Downlink assignment index (0..=3; TDD only, 0 on FDD).
+    pub dai: u8,
 }
 
 impl Dci1A {
@@ -155,23 +175,26 @@ fn take(bits: &[u8], pos: &mut usize, n: usize) -> u32 {
 }
 
 /// Packs a DCI into its `A` payload bits for an `n_rb` downlink.
-pub fn pack(dci: &Dci, n_rb: usize) -> Result<Vec<u8>, LteError> {
+pub fn pack(dci: &Dci, n_rb: usize, duplex: DuplexMode) -> Result<Vec<u8>, LteError> {
     let mut b = Vec::new();
     match dci {
         Dci::Format1A(d) => {
-            let size = dci_bits(DciFormat::Format1A, n_rb)?;
+            let size = dci_bits(DciFormat::Format1A, n_rb, duplex)?;
             b.push(1); // flag: format 1A
             b.push(u8::from(d.distributed));
             push(&mut b, d.riv, riv_bits(n_rb));
             push(&mut b, u32::from(d.mcs), 5);
-            push(&mut b, u32::from(d.harq), 3);
+            push(&mut b, u32::from(d.harq), harq_bits(duplex));
             b.push(u8::from(d.ndi));
             push(&mut b, u32::from(d.rv), 2);
             push(&mut b, u32::from(d.tpc), 2);
+            if duplex == DuplexMode::Tdd {
+                push(&mut b, u32::from(d.dai), 2);
+            }
             b.resize(size, 0);
         }
         Dci::Format1C(d) => {
-            dci_bits(DciFormat::Format1C, n_rb)?;
+            dci_bits(DciFormat::Format1C, n_rb, duplex)?;
             if n_rb >= 50 {
                 b.push(u8::from(d.gap2));
             }
@@ -185,8 +208,13 @@ pub fn pack(dci: &Dci, n_rb: usize) -> Result<Vec<u8>, LteError> {
 
 /// Parses `bits` as a payload of `format`. Format 1A needs its flag bit set (a format 0 of the
 /// same size is an `Err`).
-pub fn unpack(bits: &[u8], format: DciFormat, n_rb: usize) -> Result<Dci, LteError> {
-    let size = dci_bits(format, n_rb)?;
+pub fn unpack(
+    bits: &[u8],
+    format: DciFormat,
+    n_rb: usize,
+    duplex: DuplexMode,
+) -> Result<Dci, LteError> {
+    let size = dci_bits(format, n_rb, duplex)?;
     if bits.len() != size {
         return Err(LteError::BadLength {
             field: "DCI bits",
@@ -204,10 +232,14 @@ pub fn unpack(bits: &[u8], format: DciFormat, n_rb: usize) -> Result<Dci, LteErr
                 distributed: take(bits, &mut p, 1) == 1,
                 riv: take(bits, &mut p, riv_bits(n_rb)),
                 mcs: take(bits, &mut p, 5) as u8,
-                harq: take(bits, &mut p, 3) as u8,
+                harq: take(bits, &mut p, harq_bits(duplex)) as u8,
                 ndi: take(bits, &mut p, 1) == 1,
                 rv: take(bits, &mut p, 2) as u8,
                 tpc: take(bits, &mut p, 2) as u8,
+                dai: match duplex {
+                    DuplexMode::Fdd => 0,
+                    DuplexMode::Tdd => take(bits, &mut p, 2) as u8,
+                },
             })
         }
         DciFormat::Format1C => {
@@ -270,6 +302,9 @@ pub fn dci_decode(soft: &[f32], a_bits: usize, rnti: u16) -> Result<Option<Vec<u
 mod tests {
     use super::*;
 
+    const FDD: DuplexMode = DuplexMode::Fdd;
+    const TDD: DuplexMode = DuplexMode::Tdd;
+
     #[test]
     fn sizes_for_every_bandwidth() {
         // (N_RB, 1A, 1C): 1A padded off the ambiguous sizes 20, 24, 26.
@@ -281,10 +316,40 @@ mod tests {
             (75, 27, 14),
             (100, 28, 15),
         ] {
-            assert_eq!(dci_bits(DciFormat::Format1A, n_rb).unwrap(), a, "1A {n_rb}");
-            assert_eq!(dci_bits(DciFormat::Format1C, n_rb).unwrap(), c, "1C {n_rb}");
+            assert_eq!(
+                dci_bits(DciFormat::Format1A, n_rb, FDD).unwrap(),
+                a,
+                "1A {n_rb}"
+            );
+            assert_eq!(
+                dci_bits(DciFormat::Format1C, n_rb, FDD).unwrap(),
+                c,
+                "1C {n_rb}"
+            );
         }
-        assert!(dci_bits(DciFormat::Format1A, 5).is_err());
+        assert!(dci_bits(DciFormat::Format1A, 5, FDD).is_err());
+        // TDD, counted field by field from §5.3.3.1.3 (flag 1, localized/distributed 1, RIV,
+        // MCS 5, HARQ 4, NDI 1, RV 2, TPC 2, DAI 2): 18 + RIV bits, none of them ambiguous
+        // and all longer than TDD format 0 (16 + RIV bits); format 1C is the same as FDD.
+        for (n_rb, riv, a) in [
+            (6, 5, 23),
+            (15, 7, 25),
+            (25, 9, 27),
+            (50, 11, 29),
+            (75, 12, 30),
+            (100, 13, 31),
+        ] {
+            assert_eq!(riv_bits(n_rb), riv);
+            assert_eq!(
+                dci_bits(DciFormat::Format1A, n_rb, TDD).unwrap(),
+                a,
+                "TDD 1A {n_rb}"
+            );
+            assert_eq!(
+                dci_bits(DciFormat::Format1C, n_rb, TDD).unwrap(),
+                dci_bits(DciFormat::Format1C, n_rb, FDD).unwrap()
+            );
+        }
     }
 
     #[test]
@@ -297,11 +362,12 @@ mod tests {
             ndi: false,
             rv: 0,
             tpc: 1,
+            dai: 0,
         });
-        let bits = pack(&d, 6).unwrap();
+        let bits = pack(&d, 6, FDD).unwrap();
         assert_eq!(bits.len(), 21);
         assert_eq!(&bits[..7], &[1, 0, 0, 1, 0, 1, 1]);
-        assert_eq!(unpack(&bits, DciFormat::Format1A, 6).unwrap(), d);
+        assert_eq!(unpack(&bits, DciFormat::Format1A, 6, FDD).unwrap(), d);
         let e = dci_encode(&bits, 0xFFFF, 288).unwrap();
         let soft: Vec<f32> = e.iter().map(|&b| 1.0 - 2.0 * f32::from(b)).collect();
         assert_eq!(dci_decode(&soft, 21, 0xFFFF).unwrap(), Some(bits.clone()));
@@ -311,8 +377,8 @@ mod tests {
             riv: 20,
             tbs_index: 5,
         });
-        let cb = pack(&c, 50).unwrap();
-        assert_eq!(unpack(&cb, DciFormat::Format1C, 50).unwrap(), c);
+        let cb = pack(&c, 50, FDD).unwrap();
+        assert_eq!(unpack(&cb, DciFormat::Format1C, 50, FDD).unwrap(), c);
         let Dci::Format1C(c1) = c else { unreachable!() };
         // N_VRB,gap2 = 36 for 50 RB, N' = 9; RIV 20 = 9 * 2 + 2 -> L' 3, start' 2.
         assert_eq!(
@@ -325,8 +391,28 @@ mod tests {
         assert_eq!(c1.tbs_bits(), 144);
         let mut f0 = bits.clone();
         f0[0] = 0;
-        assert!(unpack(&f0, DciFormat::Format1A, 6).is_err());
-        assert!(unpack(&bits[..20], DciFormat::Format1A, 6).is_err());
+        assert!(unpack(&f0, DciFormat::Format1A, 6, FDD).is_err());
+        assert!(unpack(&bits[..20], DciFormat::Format1A, 6, FDD).is_err());
         assert!(dci_encode(&bits, 1, 100).is_err());
+        // TDD: HARQ 4 bits, DAI after the TPC; the FDD payload does not parse as TDD.
+        let t = Dci::Format1A(Dci1A {
+            harq: 9,
+            dai: 2,
+            ..match d {
+                Dci::Format1A(a) => a,
+                Dci::Format1C(_) => unreachable!(),
+            }
+        });
+        let tb = pack(&t, 6, TDD).unwrap();
+        assert_eq!(tb.len(), 23);
+        // flag, distributed, RIV 01011, MCS 00010, HARQ 1001, NDI 0, RV 00, TPC 01, DAI 10.
+        assert_eq!(
+            tb,
+            [
+                1, 0, 0, 1, 0, 1, 1, 0, 0, 0, 1, 0, 1, 0, 0, 1, 0, 0, 0, 0, 1, 1, 0
+            ]
+        );
+        assert_eq!(unpack(&tb, DciFormat::Format1A, 6, TDD).unwrap(), t);
+        assert!(unpack(&bits, DciFormat::Format1A, 6, TDD).is_err());
     }
 }

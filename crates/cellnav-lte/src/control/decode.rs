@@ -15,13 +15,15 @@ use super::modulation::Modulation;
 use super::pcfich::{PcfichDecode, decode_pcfich};
 use super::pdcch::{Candidate, PdcchLayout, candidate_bits, common_search_space, pdcch_soft_bits};
 use super::pdsch::{SlotPrbs, localized, pdsch_soft_bits};
-use super::{ControlConfig, SI_RNTI, SubframeGrid, control_symbols};
+use super::{
+    ControlConfig, FrameStructure, SI_RNTI, SubframeGrid, control_symbols, tdd_hypotheses,
+};
 use crate::cell_search::CellSearchResult;
 use crate::cfo::mix;
 use crate::dlsch::tbs::transport_block_size;
 use crate::dlsch::{DlschConfig, decode_transport_block};
 use crate::error::{LteError, invalid};
-use crate::frame::FrameTiming;
+use crate::frame::{DuplexMode, FrameTiming, SubframeKind, UlDlConfig};
 use crate::ofdm::{CyclicPrefix, Ofdm};
 use crate::pbch_rx::MibDecode;
 use num_complex::Complex32;
@@ -110,15 +112,15 @@ pub fn find_dci(
     subframe: usize,
     rnti: u16,
 ) -> Result<Option<DciFound>, LteError> {
-    let layout = PdcchLayout::new(cfg, control_symbols(cfi, cfg.n_rb)?)?;
+    let layout = PdcchLayout::new(cfg, control_symbols(cfi, cfg.n_rb)?, subframe)?;
     let soft = pdcch_soft_bits(grid, ch, cfg, &layout, subframe)?;
     for candidate in common_search_space(layout.n_cce) {
         let bits = candidate_bits(&soft, candidate)?;
         for format in [DciFormat::Format1A, DciFormat::Format1C] {
-            let a = dci_bits(format, cfg.n_rb)?;
+            let a = dci_bits(format, cfg.n_rb, cfg.frame.duplex())?;
             if let Some(payload) = dci_decode(bits, a, rnti)? {
                 // A payload whose fields do not parse (format 0 flag) is not this format.
-                if let Ok(dci) = unpack(&payload, format, cfg.n_rb) {
+                if let Ok(dci) = unpack(&payload, format, cfg.n_rb, cfg.frame.duplex()) {
                     return Ok(Some(DciFound { dci, candidate }));
                 }
             }
@@ -145,7 +147,7 @@ pub fn decode_si_control(
     cfg.validate()?;
     let ch = estimate_subframe_channel(grid, cfg, subframe)?;
     let pcfich = decode_pcfich(grid, &ch, cfg, subframe)?;
-    let n_cce = PdcchLayout::new(cfg, control_symbols(pcfich.cfi, cfg.n_rb)?)?.n_cce;
+    let n_cce = PdcchLayout::new(cfg, control_symbols(pcfich.cfi, cfg.n_rb)?, subframe)?.n_cce;
     let dci =
         find_dci(grid, &ch, cfg, pcfich.cfi, subframe, SI_RNTI)?.ok_or(LteError::DciNotFound {
             rnti: SI_RNTI,
@@ -295,29 +297,54 @@ pub fn find_system_information(
     cell: &CellSearchResult,
     mib: &MibDecode,
 ) -> Result<Vec<(usize, SiDecode)>, LteError> {
-    find_system_information_in(samples, fft_size, cell, mib, |_| true)
+    find_system_information_in(samples, fft_size, cell, mib, None, |_| true)
 }
 
 /// [`find_system_information`] on the subframes (0..=9 in the frame) `wanted` accepts only:
 /// SIB1 is only ever in subframe 5 (TS 36.331 §5.2.1.2), so until it is known the other nine
 /// need no PDCCH search. Each subframe is mixed on its own (the carrier offset's phase restarts
 /// per subframe, which the CRS channel estimates absorb).
+///
+/// A TDD cell's uplink-downlink configuration `ul_dl` (SIB1's `tdd-Config`) says which
+/// subframes are downlink and how many PHICH groups each holds; without it only subframes 0
+/// and 5 (downlink in every configuration) are decoded, under each PHICH hypothesis of
+/// [`tdd_hypotheses`] until a DCI's CRC checks. Special subframes (DwPTS) are not decoded.
 pub fn find_system_information_in(
     samples: &[Complex32],
     fft_size: usize,
     cell: &CellSearchResult,
     mib: &MibDecode,
+    ul_dl: Option<UlDlConfig>,
     wanted: impl Fn(usize) -> bool,
 ) -> Result<Vec<(usize, SiDecode)>, LteError> {
-    let cfg = ControlConfig {
+    let base = ControlConfig {
         cell_id: cell.cell_id,
         n_rb: mib.mib.bandwidth.n_rb(),
         n_ports: mib.n_ports,
         cp: cell.cp,
         phich_duration: mib.mib.phich_duration,
         phich_resource: mib.mib.phich_resource,
+        frame: FrameStructure::Fdd,
     };
-    cfg.validate()?;
+    base.validate()?;
+    // The frame structures to try in a subframe (none: not a downlink subframe).
+    let structures = |subframe: usize| -> Vec<FrameStructure> {
+        match (cell.duplex, ul_dl) {
+            (DuplexMode::Fdd, _) => vec![FrameStructure::Fdd],
+            (DuplexMode::Tdd, Some(c)) => {
+                if c.subframe_kind(subframe) == SubframeKind::Downlink {
+                    vec![FrameStructure::Tdd(c)]
+                } else {
+                    Vec::new()
+                }
+            }
+            (DuplexMode::Tdd, None) if subframe == 0 || subframe == 5 => tdd_hypotheses(subframe)
+                .into_iter()
+                .map(FrameStructure::Tdd)
+                .collect(),
+            (DuplexMode::Tdd, None) => Vec::new(),
+        }
+    };
     let timing = FrameTiming::new(fft_size, cell.cp)?;
     let fs = fft_size as f64 * crate::ofdm::SUBCARRIER_SPACING_HZ;
     let sub_len = timing.subframe_len() as i64;
@@ -328,7 +355,12 @@ pub fn find_system_information_in(
     while start + sub_len <= samples.len() as i64 {
         let subframe =
             ((start - cell.frame_start).rem_euclid(timing.frame_len() as i64) / sub_len) as usize;
-        if wanted(subframe) {
+        let tries = if wanted(subframe) {
+            structures(subframe)
+        } else {
+            Vec::new()
+        };
+        if !tries.is_empty() {
             // This subframe and a quarter of the one before (the FFT windows' backoff).
             let a = (start - sub_len / 4).max(0);
             let y = mix(
@@ -338,8 +370,11 @@ pub fn find_system_information_in(
             );
             let frame_start = start - a - subframe as i64 * sub_len;
             if let Ok(grid) =
-                demodulate_subframe(&y, frame_start, fft_size, cfg.n_rb, cfg.cp, subframe)
-                && let Ok(si) = decode_system_information(&grid, &cfg, subframe)
+                demodulate_subframe(&y, frame_start, fft_size, base.n_rb, base.cp, subframe)
+                && let Some(si) = tries.into_iter().find_map(|frame| {
+                    decode_system_information(&grid, &ControlConfig { frame, ..base }, subframe)
+                        .ok()
+                })
             {
                 out.push((subframe, si));
             }

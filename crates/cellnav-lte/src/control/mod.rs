@@ -32,6 +32,7 @@ pub mod reg;
 
 use crate::crs::{MAX_CELL_ID, N_RB_MAX};
 use crate::error::{LteError, invalid};
+use crate::frame::{DuplexMode, SubframeKind, UlDlConfig};
 use crate::mib::{PhichDuration, PhichResource};
 use crate::ofdm::CyclicPrefix;
 use num_complex::Complex32;
@@ -42,8 +43,63 @@ pub type SubframeGrid = Vec<Vec<Complex32>>;
 /// SI-RNTI, the RNTI of system information (TS 36.321 Table 7.1-1).
 pub const SI_RNTI: u16 = 0xFFFF;
 
-/// What the control channels of a cell depend on: identity, bandwidth, ports, CP and the PHICH
-/// configuration of the MIB.
+/// The frame structure the control channels are laid out in. TDD changes the DCI sizes (TS
+/// 36.212 §5.3.3.1.3: a 4-bit HARQ process number and a 2-bit downlink assignment index in
+/// format 1A; §5.3.3.1.1: a 2-bit UL index or DAI in format 0), the PHICH groups of each
+/// subframe (TS 36.211 §6.9, Table 6.9-1: `m_i N_group`) and where the SSS sits in the PDSCH
+/// (§6.11: the last symbol of subframes 0 and 5).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrameStructure {
+    /// Frame structure type 1.
+    #[default]
+    Fdd,
+    /// Frame structure type 2 with its uplink-downlink configuration (SIB1's `tdd-Config`;
+    /// before SIB1 a receiver tries the configurations of [`tdd_hypotheses`]).
+    Tdd(UlDlConfig),
+}
+
+impl FrameStructure {
+    /// FDD or TDD.
+    pub fn duplex(self) -> DuplexMode {
+        match self {
+            Self::Fdd => DuplexMode::Fdd,
+            Self::Tdd(_) => DuplexMode::Tdd,
+        }
+    }
+
+    /// What subframe `subframe` carries (every FDD downlink subframe is a downlink one).
+    pub fn subframe_kind(self, subframe: usize) -> SubframeKind {
+        match self {
+            Self::Fdd => SubframeKind::Downlink,
+            Self::Tdd(c) => c.subframe_kind(subframe),
+        }
+    }
+}
+
+/// Before SIB1 tells a TDD cell's uplink-downlink configuration, the control region of a
+/// downlink subframe depends on it only through `m_i` of TS 36.211 Table 6.9-1, which takes
+/// at most three values in a subframe: one configuration for each (subframe 5: configuration
+/// 1 gives `m_5 = 0`, 6 gives 1, 0 gives 2; subframe 0: 1 gives 0, 3 gives 1, 0 gives 2). The
+/// common case first (configurations 1-5 have `m_0 = m_5 = 0` but for 3's `m_0`).
+pub fn tdd_hypotheses(subframe: usize) -> Vec<UlDlConfig> {
+    let mut seen = Vec::new();
+    let mut out = Vec::new();
+    for n in [1, 2, 3, 4, 5, 6, 0] {
+        let c = UlDlConfig(n);
+        if c.subframe_kind(subframe) == SubframeKind::Uplink {
+            continue;
+        }
+        let m = phich::phich_m(FrameStructure::Tdd(c), subframe);
+        if !seen.contains(&m) {
+            seen.push(m);
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// What the control channels of a cell depend on: identity, bandwidth, ports, CP, the PHICH
+/// configuration of the MIB and the frame structure.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ControlConfig {
     /// Physical cell identity `N_ID^cell` (0..=503).
@@ -58,6 +114,8 @@ pub struct ControlConfig {
     pub phich_duration: PhichDuration,
     /// `phich-Resource` of the MIB (`N_g`).
     pub phich_resource: PhichResource,
+    /// FDD, or TDD with its uplink-downlink configuration.
+    pub frame: FrameStructure,
 }
 
 impl ControlConfig {

@@ -163,6 +163,7 @@ mod tests {
             cp: CyclicPrefix::Normal,
             phich_duration: PhichDuration::Normal,
             phich_resource: PhichResource::One,
+            frame: super::super::FrameStructure::Fdd,
         };
         // k_bar = 6 (150 mod 100) = 300; steps of floor(i 50 / 2) 6 = 150 i.
         let k: Vec<usize> = pcfich_regs(&cfg).unwrap().iter().map(|r| r.k0).collect();

@@ -41,11 +41,12 @@ pub struct PdcchLayout {
 }
 
 impl PdcchLayout {
-    /// The layout for `n_symbols` control symbols (1..=4).
-    pub fn new(cfg: &ControlConfig, n_symbols: usize) -> Result<Self, LteError> {
+    /// The layout for `n_symbols` control symbols (1..=4) of subframe `subframe` (whose
+    /// PHICH groups depend on it in TDD).
+    pub fn new(cfg: &ControlConfig, n_symbols: usize, subframe: usize) -> Result<Self, LteError> {
         let used: Vec<Reg> = pcfich_regs(cfg)?
             .into_iter()
-            .chain(phich_regs(cfg)?)
+            .chain(phich_regs(cfg, subframe)?)
             .collect();
         let mut regs: Vec<Reg> = control_regs(cfg, n_symbols)?
             .into_iter()
@@ -228,16 +229,17 @@ mod tests {
             cp: CyclicPrefix::Normal,
             phich_duration: PhichDuration::Normal,
             phich_resource: PhichResource::One,
+            frame: super::super::FrameStructure::Fdd,
         }
     }
 
     #[test]
     fn cce_counts() {
         // 6 RB, 4 symbols, one port: 66 REGs - 4 PCFICH - 3 PHICH = 59 -> 6 CCEs.
-        let l = PdcchLayout::new(&cfg(6, 1), 4).unwrap();
+        let l = PdcchLayout::new(&cfg(6, 1), 4, 0).unwrap();
         assert_eq!((l.m_quad(), l.n_cce), (59, 6));
         // 50 RB, 2 symbols, 2 ports: 100 + 150 - 4 - 21 = 225 -> 25 CCEs.
-        let l = PdcchLayout::new(&cfg(50, 2), 2).unwrap();
+        let l = PdcchLayout::new(&cfg(50, 2), 2, 0).unwrap();
         assert_eq!((l.m_quad(), l.n_cce), (225, 25));
         let mut q = l.quad_of_reg.clone();
         q.sort_unstable();

@@ -1,11 +1,12 @@
 //! Physical downlink shared channel, single codeword, antenna ports 0-3 (TS 36.211 §6.3-§6.4),
-//! FDD; the PRBs of each slot are given (localized: the same in both slots; distributed: from
+//! FDD and TDD; the PRBs of each slot are given (localized: the same in both slots; distributed: from
 //! [`super::allocation::distributed_prbs`]).
 //!
 //! - Resource elements (§6.3.5, §6.4): in each assigned PRB, the symbols after the control
 //!   region, not used by the CRS of the cell's ports, nor by the PBCH (subframe 0, slot 1,
 //!   `l = 0..=3`, the 72 central subcarriers) nor by the PSS/SSS (subframes 0 and 5, the last
-//!   two symbols of the first slot, the 72 central subcarriers); filled in increasing `k`, then
+//!   two symbols of the first slot, the 72 central subcarriers; TDD: the last symbol of the
+//!   second slot of subframes 0 and 5, the third of subframes 1 and 6); filled in increasing `k`, then
 //!   `l`, slot 0 first.
 //! - Scrambling (§6.3.1): `c_init = n_RNTI 2^14 + q 2^13 + floor(n_s / 2) 2^9 + N_ID^cell`.
 //! - Modulation (§7.1, [`super::modulation`]); layer mapping and precoding: one port, or
@@ -16,7 +17,7 @@
 
 use super::equalizer::{SubframeChannel, equalize};
 use super::modulation::{Modulation, demodulate_soft, modulate};
-use super::{ControlConfig, SubframeGrid, control_symbols};
+use super::{ControlConfig, FrameStructure, SubframeGrid, control_symbols};
 use crate::crs::is_crs_re;
 use crate::error::{LteError, invalid};
 use crate::gold::gold_sequence;
@@ -69,7 +70,17 @@ pub fn pdsch_elements(
                 continue;
             }
             let pbch = subframe == 0 && slot == 1 && l < 4;
-            let sync = (subframe == 0 || subframe == 5) && slot == 0 && l + 2 >= n_symb;
+            let sync = match cfg.frame {
+                FrameStructure::Fdd => {
+                    (subframe == 0 || subframe == 5) && slot == 0 && l + 2 >= n_symb
+                }
+                // SSS on the last symbol of subframes 0 and 5, PSS on the third of the DwPTS of
+                // subframes 1 and 6 (TS 36.211 §6.11.1.2, §6.11.2.2).
+                FrameStructure::Tdd(_) => {
+                    ((subframe == 0 || subframe == 5) && slot == 1 && l + 1 == n_symb)
+                        || ((subframe == 1 || subframe == 6) && slot == 0 && l == 2)
+                }
+            };
             for &prb in prbs {
                 for k in 12 * prb..12 * prb + 12 {
                     if (pbch || sync) && centre.contains(&k) {
@@ -193,6 +204,7 @@ mod tests {
             cp: CyclicPrefix::Normal,
             phich_duration: PhichDuration::Normal,
             phich_resource: PhichResource::One,
+            frame: FrameStructure::Fdd,
         }
     }
 
@@ -229,6 +241,21 @@ mod tests {
                 .unwrap()
                 .len(),
             264
+        );
+        // TDD, subframe 5: slot 0 keeps l = 4..=6 (3 * 12 - 2 CRS = 34 per PRB); slot 1 loses
+        // only its last symbol to the SSS (6 * 12 - 4 CRS = 68): 102 per PRB.
+        let tdd = ControlConfig {
+            frame: FrameStructure::Tdd(crate::frame::UlDlConfig::new(2).unwrap()),
+            ..cfg(6, 1)
+        };
+        assert_eq!(
+            pdsch_elements(&tdd, 3, 5, &localized(&six)).unwrap().len(),
+            612
+        );
+        // Subframe 0 also loses l = 0..=3 of slot 1 (PBCH): slot 1 keeps l = 4, 5 (22), 56.
+        assert_eq!(
+            pdsch_elements(&tdd, 3, 0, &localized(&six)).unwrap().len(),
+            336
         );
         let order = pdsch_elements(&cfg(6, 1), 3, 5, &localized(&[4, 5])).unwrap();
         assert_eq!(order[0], (4, 48));

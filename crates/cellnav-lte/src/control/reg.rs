@@ -126,6 +126,7 @@ mod tests {
             cp,
             phich_duration: PhichDuration::Normal,
             phich_resource: PhichResource::One,
+            frame: super::super::FrameStructure::Fdd,
         }
     }
 

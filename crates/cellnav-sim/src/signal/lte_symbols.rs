@@ -322,8 +322,8 @@ mod tests {
     /// and the SIB4 message in subframe 0 of frames 0, 8, ...; a narrowed cell refuses it.
     #[test]
     fn system_information_is_in_the_frames() {
-        use cellnav_lte::control::ControlConfig;
         use cellnav_lte::control::decode::decode_system_information;
+        use cellnav_lte::control::{ControlConfig, FrameStructure};
         let si = SiBroadcast::new([0, 0, 1], &[0, 1], 1, 77, &[8, 9]);
         let w = CellWaveform::new(7, 2, Bandwidth::Mhz1_4, 128)
             .expect("cell")
@@ -336,6 +336,7 @@ mod tests {
             cp: CyclicPrefix::Normal,
             phich_duration: PhichDuration::Normal,
             phich_resource: PhichResource::One,
+            frame: FrameStructure::Fdd,
         };
         for (sfn, sf, present) in [
             (0u16, 5usize, true),
