@@ -5,10 +5,10 @@
 //! and fed back ([`CrsSmoother`]).
 
 use crate::error::LteError;
+use crate::events::{CellStatus, PseudorangeEpoch, ReceiverConfig, ReceiverEvent};
 use crate::pseudorange::{
     CrsTimingInput, SPEED_OF_LIGHT_M_S, cn0_db_hz, crs_delay_s, tracking_sigma_s,
 };
-use crate::receiver::{CellStatus, PseudorangeEpoch, ReceiverConfig, ReceiverEvent};
 use crate::sync_cancel::SyncCanceller;
 use crate::tracking::{SssTracker, T_SUB_S};
 use num_complex::Complex32;

@@ -9,7 +9,7 @@
 //! Cauchy-Schwarz). With noise alone and `K` pairs it is about Rayleigh with
 //! `E|m|^2 = 1 / (62 K)`, so `P(m > t) = exp(-62 K t^2)`.
 
-use crate::cell_search::{ACQ_FFT, SssHit};
+use crate::acquisition::{ACQ_FFT, SssHit};
 use crate::error::LteError;
 use crate::frame::{DuplexMode, FrameTiming};
 use crate::ofdm::{CyclicPrefix, Ofdm};
@@ -138,7 +138,7 @@ pub(crate) fn pss_pair_cfo(y: &[Complex32], lag: usize, n_id_2: u8, ofdm: &Ofdm)
         return None;
     }
     let s: Complex32 = h.windows(2).map(|w| w[1] * w[0].conj()).sum();
-    let dt = HALF_FRAME as f64 / crate::cell_search::ACQ_RATE_HZ;
+    let dt = HALF_FRAME as f64 / crate::acquisition::ACQ_RATE_HZ;
     Some(s.im.atan2(s.re) as f64 / (2.0 * std::f64::consts::PI * dt))
 }
 
@@ -152,7 +152,7 @@ pub(crate) fn pss_pair_cfo(y: &[Complex32], lag: usize, n_id_2: u8, ofdm: &Ofdm)
 pub(crate) fn refine_frame_start_by_sss(
     x: &[Complex32],
     fft_size: usize,
-    cell: &crate::cell_search::CellSearchResult,
+    cell: &crate::acquisition::CellSearchResult,
 ) -> Result<i64, LteError> {
     use crate::frame::sss_symbols;
     let ofdm = Ofdm::new(fft_size, 6, cell.cp)?;

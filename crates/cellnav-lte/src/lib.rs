@@ -91,6 +91,7 @@
 #![warn(missing_docs)]
 #![cfg_attr(not(test), warn(clippy::unwrap_used, clippy::expect_used))]
 
+mod acquisition;
 pub mod cell_search;
 pub mod cfo;
 pub mod cfo_alias;
@@ -102,6 +103,7 @@ pub mod crs_detect;
 pub mod crs_timing;
 pub mod dlsch;
 pub mod error;
+mod events;
 pub mod frame;
 pub mod gold;
 mod known_sss;

@@ -4,7 +4,7 @@
 //! the normalised metric `|c(m)|^2 / (E_t E_r(m))`; plus the exact FFT-domain decimation that
 //! brings any input rate to the 1.92 Msps of acquisition.
 
-use crate::cell_search::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig};
+use crate::acquisition::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig};
 use crate::cfo::mix;
 use crate::error::LteError;
 use crate::pss::pss_time_domain;

@@ -46,7 +46,7 @@
 //! What is reported here is what the sync signals show; the receiver confirms every cell by
 //! its CRS over many subframes or its MIB CRC before reporting it.
 
-use crate::cell_search::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig, CellSearchResult};
+use crate::acquisition::{ACQ_FFT, ACQ_RATE_HZ, CellSearchConfig, CellSearchResult};
 use crate::crs_detect::{CrsPilots, CrsPresence, CrsSymbols};
 use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, pss_symbols};

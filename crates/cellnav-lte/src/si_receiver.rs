@@ -13,49 +13,10 @@
 
 use crate::channel::Channel;
 use crate::control::decode::find_system_information_in;
+pub use crate::events::SystemInfo;
 use crate::frame::UlDlConfig;
-use cellnav_rrc::{BcchDlSchMessage, Sib1, Sib4, decode_bcch_dl_sch};
+use cellnav_rrc::{BcchDlSchMessage, decode_bcch_dl_sch};
 use num_complex::Complex32;
-
-/// What a cell broadcasts about itself and its neighbours.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SystemInfo {
-    /// SystemInformationBlockType1.
-    pub sib1: Sib1,
-    /// SIB4 (intra-frequency neighbours), once decoded.
-    pub sib4: Option<Sib4>,
-}
-
-impl SystemInfo {
-    /// The PCIs SIB4 lists (empty without SIB4).
-    pub fn neighbour_pcis(&self) -> Vec<u16> {
-        self.sib4
-            .as_ref()
-            .map_or_else(Vec::new, Sib4::neighbour_ids)
-    }
-
-    /// `"MCC-MNC"` of each PLMN of SIB1 (TS 36.331 §6.3.4).
-    pub fn plmns(&self) -> Vec<String> {
-        self.sib1
-            .mcc_mnc()
-            .into_iter()
-            .map(|(mcc, mnc)| format!("{mcc}-{mnc}"))
-            .collect()
-    }
-
-    /// The cell's global identity (E-UTRAN CGI, TS 36.331 §6.3.4 `CellGlobalIdEUTRA`: the first
-    /// PLMN of SIB1 and the 28-bit `cellIdentity`) as `"ecgi:MCC-MNC-ECI"`, ECI in decimal;
-    /// `None` when SIB1 lists no PLMN.
-    pub fn global_cell_id(&self) -> Option<String> {
-        let (mcc, mnc) = self.sib1.mcc_mnc().into_iter().next()?;
-        Some(format!("ecgi:{mcc}-{mnc}-{}", self.sib1.cell_identity))
-    }
-
-    /// Whether nothing more is expected: SIB1, and SIB4 when SIB1 schedules it.
-    pub fn complete(&self) -> bool {
-        self.sib4.is_some() || self.sib1.sib4_location().is_none()
-    }
-}
 
 /// Decoding state of the serving cell.
 #[derive(Debug, Clone, Default)]

@@ -25,7 +25,7 @@
 //! the projection of other signals onto this symbol: about `1 / 62` of their power (-18 dB),
 //! so what is removed from another cell is itself 36 dB down.
 
-use crate::cell_search::CellSearchResult;
+use crate::acquisition::CellSearchResult;
 use crate::crs_timing::subcarrier_freq_hz;
 use crate::error::LteError;
 use crate::frame::{DuplexMode, FrameTiming, SymbolIndex, pss_symbols, sss_symbols};

@@ -21,7 +21,7 @@
 //! Pull-in: the FLL discriminator is unambiguous within `+-1 / (2 T_sub) = +-50 Hz`, so the
 //! acquisition CFO must be that good (it is, see `cell_search`).
 
-use crate::cell_search::CellSearchResult;
+use crate::acquisition::CellSearchResult;
 use crate::crs_timing::subcarrier_freq_hz;
 use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, sss_symbols};
