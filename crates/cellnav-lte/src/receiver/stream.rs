@@ -1,54 +1,5 @@
-//! The streaming multi-cell LTE receiver of chapter Figure 30: complex baseband blocks in, at
-//! any rate of at least 1.92 Msps (resampled with `cellnav_dsp::resample::Resampler` to the
-//! next rate of chapter Table 4 when it is not one of them); cell search and MIB decoding; one
-//! tracking channel per cell (SSS loops of [`crate::tracking`] and the CRS timing of
-//! [`crate::crs_timing`]), including weak neighbours whose identities are configured or listed
-//! in the serving cell's SIB4 (`si_receiver`: SIB1, then the SI message with SIB4, chapter
-//! Section 6.2.2); and events out: cell found, MIB, system information, lost, pseudorange.
-//!
-//! Times are seconds from the first sample pushed, on the processing-rate clock; sample
-//! indices in the reported [`CellSearchResult`]s are processing-rate samples from the first
-//! sample. A resampler delays every cell alike (a common receiver clock bias). Pseudoranges are
-//! `c` times the code (frame) start time and so are ambiguous modulo `c * 10 ms` = 2998 km,
-//! like GPS code phases; differences between cells are what navigation uses (chapter eq. (10)).
-//!
-//! A lost cell is searched for again by identity (every `research_interval_s`, or blindly
-//! with the rest when no cell is tracked) and, found, takes its old channel's place: a new
-//! [`ReceiverEvent::CellFound`], its lock time from zero.
-//!
-//! Limits: the search finds the strongest cell blindly and others only by identity
-//! (configured, or from SIB4); only the first cell's SI is decoded; a cell's carrier offset is
-//! known modulo 100 Hz from its sync signals, the multiple comes from the CRS alias test of
-//! [`crate::cfo_alias`], for FDD cells only.
-//!
-//! # Example
-//! ```
-//! use cellnav_lte::frame::DuplexMode;
-//! use cellnav_lte::mib::{Mib, PhichDuration, PhichResource};
-//! use cellnav_lte::ofdm::{Bandwidth, CyclicPrefix};
-//! use cellnav_lte::receiver::{LteReceiver, ReceiverConfig, ReceiverEvent};
-//! use cellnav_lte::transmitter::{build_frame, modulate_frame, CellConfig};
-//!
-//! let mib = Mib::new(Bandwidth::Mhz1_4, PhichDuration::Normal, PhichResource::One, 0).unwrap();
-//! let cfg = CellConfig { cell_id: 42, cp: CyclicPrefix::Normal, duplex: DuplexMode::Fdd, n_ports: 1, mib };
-//! let mut x = vec![num_complex::Complex32::new(0.0, 0.0); 700];
-//! for sfn in 0..5 {
-//!     x.extend(modulate_frame(&build_frame(&cfg, sfn).unwrap(), 6, 128, cfg.cp).unwrap().remove(0));
-//! }
-//! let mut rx = LteReceiver::new(ReceiverConfig::new(1.92e6)).unwrap();
-//! let mut events = Vec::new();
-//! for block in x.chunks(5000) {
-//!     events.extend(rx.push(block).unwrap());
-//! }
-//! events.extend(rx.finish().unwrap());
-//! assert!(matches!(events[0], ReceiverEvent::CellFound(ref c) if c.cell_id == 42));
-//! let first = events.iter().find_map(|e| match e {
-//!     ReceiverEvent::Pseudorange(p) => Some(p.clone()),
-//!     _ => None,
-//! }).unwrap();
-//! // The frames start 700 samples (364.6 us) after the first sample.
-//! assert!((first.code_start_s * 1.92e6 - 700.0).abs() < 0.1);
-//! ```
+//! [`LteReceiver`], the streaming receiver that drives the other stages of
+//! [`crate::receiver`] (see there).
 
 use crate::cell_search::{CellSearchConfig, CellSearchResult, decode_mib};
 use crate::cfo::mix;
@@ -57,9 +8,7 @@ use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
 use crate::crs_detect::{crs_presence, detect_from_crs};
 use crate::error::{LteError, invalid};
-pub use crate::events::{
-    CellStatus, Confirmation, PseudorangeEpoch, ReceiverConfig, ReceiverEvent,
-};
+use crate::events::{CellStatus, Confirmation, ReceiverConfig, ReceiverEvent};
 use crate::frame::{FrameTiming, pss_symbols};
 use crate::known_sss::refine_frame_start_by_sss;
 use crate::numerology::{Bandwidth, SUBCARRIER_SPACING_HZ};
