@@ -435,30 +435,32 @@ fn measure_drift(
     let reach = (PEAK_REACH + BACKOFF) as f64 + DRIFT_SEARCH * span + 1.0;
     let m = (2.0 * reach / GRID).round() as usize + 1;
     let delta_at = |i: usize| BACKOFF as f64 - reach + i as f64 * GRID;
+    // The map |sum_k h_k e^{j 2 pi delta k / N}|^2 on the grid delta_at(i): the subcarrier
+    // indices k are integers, so it is periodic in delta with period N and one inverse DFT of
+    // L = N / GRID points (h_k turned to start at delta_at(0), placed at bin k mod L) gives a
+    // whole period; the grid's m points read it modulo L. Exactly the direct sum, at one FFT
+    // per window instead of 62 m phasors.
+    let l = (n_fft / GRID).round() as usize;
+    let ifft = FftPlanner::<f64>::new().plan_fft_inverse(l);
+    let start = 2.0 * PI * delta_at(0) / n_fft;
+    let turn: Vec<Complex64> = ks
+        .iter()
+        .map(|&k| Complex64::from_polar(1.0, start * k))
+        .collect();
+    let mut buf = vec![Complex64::new(0.0, 0.0); l];
     let mut maps: Vec<(f64, f64, Vec<f32>)> = Vec::new();
     for &(j, n) in &positions {
         let Some(y) = demod(x, n - BACKOFF, cfo_hz, ofdm) else {
             continue;
         };
-        let h: Vec<Complex64> = y
-            .iter()
-            .zip(&d)
-            .map(|(a, b)| {
-                let v = a * b.conj();
-                Complex64::new(v.re as f64, v.im as f64)
-            })
-            .collect();
-        let p: Vec<f32> = (0..m)
-            .map(|i| {
-                let w = 2.0 * PI * delta_at(i) / n_fft;
-                let v: Complex64 = h
-                    .iter()
-                    .zip(&ks)
-                    .map(|(hv, k)| hv * Complex64::from_polar(1.0, w * k))
-                    .sum();
-                v.norm_sqr() as f32
-            })
-            .collect();
+        buf.fill(Complex64::new(0.0, 0.0));
+        for ((a, b), (&k, t)) in y.iter().zip(&d).zip(ks.iter().zip(&turn)) {
+            let v = a * b.conj();
+            buf[(k as i64).rem_euclid(l as i64) as usize] +=
+                Complex64::new(v.re as f64, v.im as f64) * t;
+        }
+        ifft.process(&mut buf);
+        let p: Vec<f32> = (0..m).map(|i| buf[i % l].norm_sqr() as f32).collect();
         maps.push((j as f64, (n - BACKOFF) as f64, p));
     }
     if maps.len() < 8 {
@@ -480,11 +482,17 @@ fn measure_drift(
             .sum()
     };
     // Coarse: 0.1 ppm and 5 grid steps; then 0.005 ppm and every grid step about the best.
+    // The first window opens where the candidate's lag puts its PSS (later ones drift from
+    // their openings by up to DRIFT_SEARCH span, the first by no more than the peak's reach):
+    // its delay is searched within PEAK_REACH + 2 samples of BACKOFF only.
     let coarse = (DRIFT_SEARCH / DRIFT_STEP).round() as i64;
+    let near = (PEAK_REACH + 2) as f64;
+    let i_lo = ((reach - near) / GRID).floor().max(0.0) as usize;
+    let i_hi = (((reach + near) / GRID).ceil() as usize).min(m);
     let mut best = (f64::MIN, 0.0f64, c.drift);
     for e in -coarse..=coarse {
         let eps = c.drift + e as f64 * DRIFT_STEP;
-        for i0 in (0..m).step_by(5) {
+        for i0 in (i_lo..i_hi).step_by(5) {
             let v = total(i0 as f64, eps);
             if v > best.0 {
                 best = (v, i0 as f64, eps);
