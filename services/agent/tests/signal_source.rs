@@ -116,6 +116,7 @@ fn check_vehicle(
     let start = times[0];
     let mut offsets = BTreeMap::new();
     let (mut worst_ratio, mut pairs) = (0.0f64, 0usize);
+    let mut z2 = 0.0f64;
     for e in epochs {
         let t_s = (e.time_ns - start) as f64 * 1e-9;
         let (_, _, rho) = &truth.epochs[&e.time_ns][vehicle];
@@ -160,6 +161,7 @@ fn check_vehicle(
                     (a.pseudorange_m - b.pseudorange_m) - (rho[&a.tx.key()] - rho[&b.tx.key()]);
                 let budget = 4.0 * a.sigma_m.hypot(b.sigma_m) + MODEL_MARGIN_M;
                 worst_ratio = worst_ratio.max(err.abs() / budget);
+                z2 += (err / a.sigma_m.hypot(b.sigma_m)).powi(2);
                 pairs += 1;
                 assert!(
                     err.abs() <= budget,
@@ -181,6 +183,16 @@ fn check_vehicle(
         .iter()
         .flat_map(|e| e.pseudoranges.iter().map(|m| m.sigma_m))
         .collect();
+    // The budgets above bound the errors from above only: an inflated sigma passes them. The
+    // RMS of each difference's error over its own sigma must also stay near 1, within 0.5-2.5
+    // (as in the CLI's rx_publish test), so a sigma more than twice the real spread fails.
+    // Measured: 1.34 and 1.63 over 75 differences.
+    let rms_z = (z2 / pairs.max(1) as f64).sqrt();
+    eprintln!("{vehicle}: RMS of difference error / its sigma {rms_z:.2} over {pairs}");
+    assert!(
+        (0.5..=2.5).contains(&rms_z),
+        "{vehicle}: RMS of error / sigma {rms_z:.2} over {pairs} differences"
+    );
     eprintln!(
         "{vehicle}: all 3 BTS from {first_full:?} s; {pairs} pairwise differences within \
          4 sigma + {MODEL_MARGIN_M} m (mean sigma {:.2} m), worst at {worst_ratio:.2} of the budget",

@@ -124,6 +124,7 @@ fn check_vehicle(
     let mut offsets = BTreeMap::new();
     let mut first_seen = BTreeMap::new();
     let (mut worst_ratio, mut pairs, mut worst_abs) = (0.0f64, 0usize, 0.0f64);
+    let mut z2 = 0.0f64;
     let mut sigmas = Vec::new();
     for e in epochs {
         let t_s = (e.time_ns - start) as f64 * 1e-9;
@@ -172,6 +173,7 @@ fn check_vehicle(
                     (a.pseudorange_m - b.pseudorange_m) - (rho[&a.tx.key()].0 - rho[&b.tx.key()].0);
                 let budget = 4.0 * a.sigma_m.hypot(b.sigma_m) + MODEL_MARGIN_M;
                 worst_ratio = worst_ratio.max(err.abs() / budget);
+                z2 += (err / a.sigma_m.hypot(b.sigma_m)).powi(2);
                 pairs += 1;
                 assert!(
                     !strict || err.abs() <= budget,
@@ -185,6 +187,16 @@ fn check_vehicle(
             offsets.insert(e.time_ns, offs.iter().sum::<f64>() / offs.len() as f64);
         }
     }
+    // The budgets above bound the errors from above only: an inflated sigma passes them. The
+    // RMS of each difference's error over its own sigma must also stay near 1, within 0.5-2.5
+    // (as in the CLI's rx_publish test), so a sigma more than twice the real spread fails.
+    // Measured: 1.00-1.08 over 211-300 differences (the interference-limited near-far run, not held to it, 2.75).
+    let rms_z = (z2 / pairs.max(1) as f64).sqrt();
+    eprintln!("{vehicle}: RMS of difference error / its sigma {rms_z:.2} over {pairs}");
+    assert!(
+        !strict || (0.5..=2.5).contains(&rms_z),
+        "{vehicle}: RMS of error / sigma {rms_z:.2} over {pairs} differences"
+    );
     eprintln!(
         "{vehicle}: first seen {first_seen:?}; {pairs} settled pairwise differences within \
          4 sigma + {MODEL_MARGIN_M} m (mean sigma {:.2} m), worst at {worst_ratio:.2} of the \
