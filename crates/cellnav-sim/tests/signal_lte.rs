@@ -187,8 +187,9 @@ fn two_enodebs_found_and_ranged_within_eq41() {
         mean.abs() <= 3.0 * sigma_d + MODEL_MARGIN_M,
         "difference mean {mean}"
     );
+    // Bounded from below too, so an inflated sigma fails (measured sd / sigma 0.89).
     assert!(
-        sd <= 2.0 * sigma_d + MODEL_MARGIN_M,
+        sd <= 2.0 * sigma_d + MODEL_MARGIN_M && sd >= 0.5 * sigma_d,
         "difference sd {sd} vs {sigma_d}"
     );
     assert!(
@@ -497,7 +498,7 @@ fn six_cell_carrier(
 ///
 /// - With the sync symbols of tracked cells cancelled (`cancel_sync`, the default): every
 ///   cell found and settled, each cell's errors unbiased (mean within 1 m) with a spread
-///   within 1.5x its eq. (41) sigma.
+///   within 0.5x-1.5x its eq. (41) sigma.
 /// - Without: the measurement level's co-channel model
 ///   (`[propagation] lte_co_channel_interference`) against the receiver's C/N0 (its
 ///   interference-plus-noise from the untransmitted SSS): within 3 dB on average over the
@@ -513,8 +514,9 @@ fn six_synchronised_enodebs_with_and_without_sync_cancellation() {
             for (pci, _, _, n, m, sd, sigma) in six_cell_carrier(&s, vehicle, carrier, true) {
                 assert!(n >= 150, "{vehicle} PCI {pci}: {n} settled epochs");
                 assert!(m.abs() < 1.0, "{vehicle} PCI {pci}: mean error {m:.2} m");
+                // And not below half of it: an inflated sigma fails (measured 0.67-1.29).
                 assert!(
-                    sd < 1.5 * sigma,
+                    sd < 1.5 * sigma && sd > 0.5 * sigma,
                     "{vehicle} PCI {pci}: sd {sd:.2} m, eq. (41) sigma {sigma:.2} m"
                 );
             }
