@@ -949,6 +949,7 @@ pub fn scan_cells(
     let mut known_cfos: Vec<f64> = ctx.known_cfos_hz.to_vec();
     known_cfos.extend(cancel.iter().map(|c| c.doppler_hz));
     let mut found: Vec<CellSearchResult> = Vec::new();
+    let mut found_crs: Vec<CrsPresence> = Vec::new();
     let mut rejected = Vec::new();
     // Candidates whose cell the CRS did not confirm (root, lag): not tried again.
     let mut refused: Vec<(u8, usize)> = Vec::new();
@@ -1047,13 +1048,13 @@ pub fn scan_cells(
                 if clock.is_none() {
                     clock = this_clock;
                 }
-                hit = Some((cell, c.lag_frac));
+                hit = Some((cell, c.lag_frac, presence));
                 break;
             }
             refused.push((c.n_id_2, c.lag));
             rejected.push((cell, presence));
         }
-        let Some((cell, frac)) = hit else {
+        let Some((cell, frac, presence)) = hit else {
             break;
         };
         let cfo_hz = cell.cfo_hz;
@@ -1065,6 +1066,7 @@ pub fn scan_cells(
         SyncCanceller::new(ACQ_FFT, std::slice::from_ref(&interferer))?.cancel(&mut x, 0)?;
         known_cfos.push(cfo_hz);
         found.push(cell);
+        found_crs.push(presence);
     }
     let discontinuities = clock.map_or_else(Vec::new, |k| {
         let mut last = 0.0;
@@ -1079,6 +1081,7 @@ pub fn scan_cells(
     });
     Ok(ScanOutcome {
         cells: found,
+        crs: found_crs,
         rejected,
         discontinuities,
     })
@@ -1244,6 +1247,9 @@ fn with_clock(
 pub struct ScanOutcome {
     /// Cells whose sync signals passed and whose CRS confirmed them, strongest first.
     pub cells: Vec<CellSearchResult>,
+    /// The CRS evidence that confirmed each of `cells` (same order), read across the
+    /// recording's steps.
+    pub crs: Vec<CrsPresence>,
     /// Cells whose sync signals passed but whose CRS did not confirm them (phantoms of
     /// deterministic interference, or cells too weak for their CRS), with the evidence.
     pub rejected: Vec<(CellSearchResult, CrsPresence)>,

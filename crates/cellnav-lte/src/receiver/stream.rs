@@ -6,7 +6,7 @@ use crate::cfo::mix;
 use crate::cfo_alias::cfo_alias;
 use crate::channel::CrsSmoother;
 use crate::channel::{Channel, track};
-use crate::crs_detect::{crs_presence, detect_from_crs};
+use crate::crs_detect::{CrsPresence, crs_presence, detect_from_crs};
 use crate::error::{LteError, invalid};
 use crate::events::{CellStatus, Confirmation, ReceiverConfig, ReceiverEvent};
 use crate::frame::{FrameTiming, pss_symbols};
@@ -18,6 +18,10 @@ use crate::sync_cancel::{SyncCanceller, SyncInterferer};
 use crate::tracking::{SssTracker, T_SUB_S};
 use cellnav_dsp::resample::Resampler;
 use num_complex::Complex32;
+
+/// A cell a search found: the cell, whether it was searched for by identity or by the scan
+/// (its frame start then refined from its own SSS), and the scan's CRS evidence for it.
+type Found = (CellSearchResult, bool, Option<CrsPresence>);
 
 /// The receiver. Feed it with [`LteReceiver::push`], end with [`LteReceiver::finish`].
 #[derive(Debug)]
@@ -340,8 +344,8 @@ impl LteReceiver {
         } else {
             self.single_window_cells(x, s0, !tracked.is_empty(), &missing)
         };
-        for (cell, by_identity) in found {
-            self.start_channel(x, cell, by_identity, s0, events)?;
+        for (cell, by_identity, crs) in found {
+            self.start_channel(x, cell, by_identity, crs, s0, events)?;
         }
         Ok(())
     }
@@ -357,14 +361,14 @@ impl LteReceiver {
         known_cfos: &[f64],
         missing: &[u16],
         events: &mut Vec<ReceiverEvent>,
-    ) -> Vec<(CellSearchResult, bool)> {
+    ) -> Vec<Found> {
         // A blind scan (for cells nobody named), then one for the named cells not tracked
         // (their identities known: fewer hypotheses, a lower threshold).
         let mut targets: Vec<Option<&[u16]>> = vec![None];
         if !missing.is_empty() {
             targets.push(Some(missing));
         }
-        let mut found: Vec<(CellSearchResult, bool)> = Vec::new();
+        let mut found: Vec<Found> = Vec::new();
         for only in targets {
             let ctx = ScanContext {
                 carrier_hz: self.cfg.tracking.carrier_hz,
@@ -377,6 +381,7 @@ impl LteReceiver {
                     single_window(x, self.fft_size, &self.cfg.search, only).map(|cells| {
                         ScanOutcome {
                             cells,
+                            crs: Vec::new(),
                             rejected: Vec::new(),
                             discontinuities: Vec::new(),
                         }
@@ -420,11 +425,16 @@ impl LteReceiver {
                             },
                         });
                     }
-                    for c in outcome.cells {
+                    let crs = outcome
+                        .crs
+                        .into_iter()
+                        .map(Some)
+                        .chain(std::iter::repeat(None));
+                    for (c, crs) in outcome.cells.into_iter().zip(crs) {
                         if !self.is_tracked(c.cell_id)
-                            && !found.iter().any(|(f, _)| f.cell_id == c.cell_id)
+                            && !found.iter().any(|(f, ..)| f.cell_id == c.cell_id)
                         {
-                            found.push((c, true));
+                            found.push((c, true, crs));
                         }
                     }
                 }
@@ -443,7 +453,7 @@ impl LteReceiver {
         s0: usize,
         cleaned: bool,
         missing: &[u16],
-    ) -> Vec<(CellSearchResult, bool)> {
+    ) -> Vec<Found> {
         let half = self.frame_len() / 2;
         let known: Vec<usize> = self
             .channels
@@ -477,11 +487,9 @@ impl LteReceiver {
             match r {
                 Ok(c)
                     if !self.is_tracked(c.cell_id)
-                        && !found
-                            .iter()
-                            .any(|(f, _): &(CellSearchResult, bool)| f.cell_id == c.cell_id) =>
+                        && !found.iter().any(|(f, ..): &Found| f.cell_id == c.cell_id) =>
                 {
-                    found.push((c, target.is_some()));
+                    found.push((c, target.is_some(), None));
                 }
                 Ok(_) => {}
                 Err(e) => self.last_search_error = Some(e),
@@ -491,12 +499,15 @@ impl LteReceiver {
     }
 
     /// Confirms a cell the scan found in the stretch from stream sample `s0` (its MIB CRC,
-    /// else its CRS) and starts its channel; an unconfirmed one is noted and dropped.
+    /// else its CRS: the scan's evidence `scan_crs` when it confirmed the cell, read across
+    /// the recording's steps, else tested here) and starts its channel; an unconfirmed one is
+    /// noted and dropped.
     fn start_channel(
         &mut self,
         x: &[Complex32],
         cell: CellSearchResult,
         refine_timing: bool,
+        scan_crs: Option<CrsPresence>,
         s0: usize,
         events: &mut Vec<ReceiverEvent>,
     ) -> Result<(), LteError> {
@@ -515,16 +526,19 @@ impl LteReceiver {
         }
         let mib = decode_mib(x, self.fft_size, &cell).ok();
         let y = mix(x, -cell.cfo_hz, self.rate_hz);
-        let presence = crs_presence(
-            &y,
-            cell.frame_start,
-            cell.sampling_offset_ppm * 1e-6,
-            self.fft_size,
-            cell.cell_id,
-            cell.duplex,
-            cell.cp,
-            self.cfg.search.p_false_alarm,
-        )?;
+        let presence = match scan_crs.filter(CrsPresence::confirmed) {
+            Some(p) => p,
+            None => crs_presence(
+                &y,
+                cell.frame_start,
+                cell.sampling_offset_ppm * 1e-6,
+                self.fft_size,
+                cell.cell_id,
+                cell.duplex,
+                cell.cp,
+                self.cfg.search.p_false_alarm,
+            )?,
+        };
         let confirmation = Confirmation {
             mib_crc: mib.is_some(),
             crs: presence,
