@@ -15,7 +15,7 @@ use crate::error::{LteError, invalid};
 use crate::frame::{DuplexMode, FrameTiming, pss_symbols};
 use crate::known_sss::{detect_known_sss, pss_pair_cfo};
 use crate::ofdm::{CyclicPrefix, Ofdm, SUBCARRIER_SPACING_HZ};
-use crate::pbch_rx::{MibDecode, decode_pbch, decode_pbch_combined, pbch_frame};
+use crate::pbch_rx::{MibDecode, decode_pbch_combined, decode_pbch_frame, pbch_frame};
 use crate::pss::{pss_sequence, pss_subcarrier, pss_time_domain};
 use crate::pss_search::{PssPeak, decimate, pss_peaks_for, top_candidates};
 use crate::sss::{SssSubframe, sss_sequence};
@@ -318,12 +318,15 @@ pub fn decode_mib(
         if start + 2 * slot > y.len() as i64 {
             break;
         }
-        match decode_pbch(&y, start, fft_size, cell.cell_id, cell.cp) {
-            Ok(d) => return Ok(d),
-            Err(e) => last_err = e,
-        }
+        // Demodulated once: decoded alone, and kept for combining.
         match pbch_frame(&y, start, fft_size, cell.cell_id, cell.cp) {
-            Ok(f) => frames.push(f),
+            Ok(f) => match decode_pbch_frame(&f, cell.cell_id, cell.cp) {
+                Ok(d) => return Ok(d),
+                Err(e) => {
+                    last_err = e;
+                    frames.push(f);
+                }
+            },
             Err(e) => last_err = e,
         }
     }

@@ -54,7 +54,20 @@ pub fn decode_pbch(
     cell_id: u16,
     cp: CyclicPrefix,
 ) -> Result<MibDecode, LteError> {
-    let frame = pbch_frame(samples, frame_start, fft_size, cell_id, cp)?;
+    decode_pbch_frame(
+        &pbch_frame(samples, frame_start, fft_size, cell_id, cp)?,
+        cell_id,
+        cp,
+    )
+}
+
+/// Decodes the MIB of one demodulated frame ([`pbch_frame`]): every port count and 40 ms
+/// offset.
+pub fn decode_pbch_frame(
+    frame: &PbchFrame,
+    cell_id: u16,
+    cp: CyclicPrefix,
+) -> Result<MibDecode, LteError> {
     let mut tried = 0;
     for (h, &n_ports) in PORT_HYPOTHESES.iter().enumerate() {
         tried += 4;
