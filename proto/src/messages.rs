@@ -148,6 +148,22 @@ pub enum PositionSource {
     Surveyed,
     /// Estimated by the mapper from mapper pseudoranges.
     Mapped,
+    /// Only a coarse prior (a cell database's centroid) is known: the position and its
+    /// covariance are the prior's, and the clock fields carry no estimate. Not usable for
+    /// navigation.
+    PriorOnly,
+}
+
+/// A 95 % horizontal error ellipse (east-north plane of the BTS).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HorizontalEllipse {
+    /// Semi-major axis (m).
+    pub semi_major_m: f64,
+    /// Semi-minor axis (m).
+    pub semi_minor_m: f64,
+    /// Direction of the major axis (deg clockwise from north, in [0, 180)).
+    pub orientation_deg: f64,
 }
 
 /// The mapper's estimate of one BTS.
@@ -180,8 +196,19 @@ pub struct BtsState {
     pub clock_h_minus2: f64,
     /// Mappers that contributed.
     pub mappers: Vec<String>,
-    /// Clock updates absorbed.
+    /// Clock updates absorbed (for a mapped BTS: the observations of its position mapping).
     pub updates: u64,
+    /// Covariance of the position with `[c dt_s, c dt_s_dot]` (ECEF, m^2 and m^2/s): a mapped
+    /// position and its clock are estimated jointly and correlated; a navigator's predicted
+    /// range needs the correlation. Zero for a surveyed BTS.
+    #[serde(default)]
+    pub position_clock_cov_m2: [[f64; 2]; 3],
+    /// The 95 % horizontal ellipse of the position covariance (absent when it is zero).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ellipse_95: Option<HorizontalEllipse>,
+    /// Mapper observations the position mapping absorbed (0 for a surveyed BTS).
+    #[serde(default)]
+    pub mapping_observations: u64,
 }
 
 /// DOP factors (chapter Section 8.1).
@@ -330,6 +357,22 @@ pub struct BtsSurvey {
     pub clock_h0: f64,
     /// Oscillator `h_-2` (1/s).
     pub clock_h_minus2: f64,
+    /// A survey (default: the position is used as known, with its sigma) or a coarse
+    /// database entry (an OpenCellID / MLS centroid with its `range` as sigma: only the prior
+    /// of the BTS's position mapping).
+    #[serde(default)]
+    pub kind: SurveyKind,
+}
+
+/// What a [`BtsSurvey`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum SurveyKind {
+    /// A surveyed position.
+    #[default]
+    Survey,
+    /// A cell database's coarse position: a prior for mapping.
+    Database,
 }
 
 impl Validate for PseudorangeEpoch {
@@ -430,6 +473,23 @@ impl Validate for BtsState {
         non_negative("clock_cov[1][1]", self.clock_cov[1][1])?;
         non_negative("clock_h0", self.clock_h0)?;
         non_negative("clock_h_minus2", self.clock_h_minus2)?;
+        all_finite(
+            "position_clock_cov_m2",
+            &self.position_clock_cov_m2.concat(),
+        )?;
+        if let Some(e) = &self.ellipse_95 {
+            all_finite(
+                "ellipse_95",
+                &[e.semi_major_m, e.semi_minor_m, e.orientation_deg],
+            )?;
+            non_negative("ellipse_95.semi_minor_m", e.semi_minor_m)?;
+            if e.semi_major_m < e.semi_minor_m {
+                return Err(ProtoError::Invalid {
+                    field: "ellipse_95.semi_major_m".into(),
+                    reason: "must be >= semi_minor_m".into(),
+                });
+            }
+        }
         for m in &self.mappers {
             check_id("mappers", m)?;
         }

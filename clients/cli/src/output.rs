@@ -148,8 +148,10 @@ pub fn bts_table(bts: &[BtsReport]) -> Table {
         ("system", Left),
         ("clock bias RMSE (m)", Right),
         ("clock epochs", Right),
+        ("prior", Left),
         ("mapped position error (m)", Right),
         ("mapped sigma (m)", Right),
+        ("in 95% ellipse", Right),
     ]);
     for b in bts {
         t.row(vec![
@@ -157,12 +159,53 @@ pub fn bts_table(bts: &[BtsReport]) -> Table {
             b.system.clone(),
             b.clock_bias_rmse_m.map_or_else(|| "n/a".to_owned(), metres),
             b.clock_epochs.to_string(),
+            b.prior.clone(),
             b.mapped_position_error_m
                 .map_or_else(|| "not observable".to_owned(), metres),
             b.mapped_position_sigma_m.map_or_else(String::new, metres),
+            b.inside_95_ellipse
+                .map_or_else(String::new, |v| if v { "yes" } else { "no" }.to_owned()),
         ]);
     }
     t
+}
+
+/// Interval of the rows of [`mapping_table`] (s).
+pub const MAPPING_TABLE_INTERVAL_S: f64 = 60.0;
+
+/// Mapped-position error (m, horizontal) against time of every unsurveyed BTS: one row per
+/// minute, one column per BTS; `-` while only the prior is known. `None` when every BTS is
+/// surveyed.
+pub fn mapping_table(bts: &[BtsReport]) -> Option<Table> {
+    use Align::Right;
+    let mapped: Vec<&BtsReport> = bts.iter().filter(|b| !b.mapping_track.is_empty()).collect();
+    if mapped.is_empty() {
+        return None;
+    }
+    let names: Vec<String> = mapped.iter().map(|b| b.tx.clone()).collect();
+    let mut cols: Vec<(&str, Align)> = vec![("t (s)", Right)];
+    cols.extend(names.iter().map(|n| (n.as_str(), Right)));
+    let mut t = Table::new(&cols);
+    let times: Vec<f64> = mapped[0].mapping_track.iter().map(|p| p.t_s).collect();
+    let mut next = 0.0;
+    for (i, &ts) in times.iter().enumerate() {
+        let last = i + 1 == times.len();
+        if ts + 1e-9 < next && !last {
+            continue;
+        }
+        next = ts + MAPPING_TABLE_INTERVAL_S;
+        let mut row = vec![format!("{ts:.0}")];
+        for b in &mapped {
+            row.push(
+                b.mapping_track
+                    .get(i)
+                    .and_then(|p| p.error_2d_m)
+                    .map_or_else(|| "-".to_owned(), metres),
+            );
+        }
+        t.row(row);
+    }
+    Some(t)
 }
 
 /// The human-readable summary: a table per navigator, the BTS table and the files written.
@@ -193,6 +236,54 @@ pub fn text_summary(report: &RunReport, files: &WrittenFiles) -> String {
     } else {
         out.push_str(&bts_table(&report.bts).render());
     }
+    if let Some(t) = mapping_table(&report.bts) {
+        out.push_str(
+            "\nMapped position error (m, 2-D) against time; - while only the prior is known\n",
+        );
+        out.push_str(&t.render());
+    }
+    if !report.surveyed_wnls_rmse_2d_m.is_empty() {
+        out.push_str("\nNavigator WNLS 2-D RMSE with the mapped towers against the same run with surveyed towers\n");
+        let after = report.map_complete_s.map_or_else(
+            || "after every tower is mapped (never)".to_owned(),
+            |t| format!("from {t:.0} s (every tower mapped)"),
+        );
+        let mut t = Table::new(&[
+            ("vehicle", Align::Left),
+            ("whole run: mapped (m)", Align::Right),
+            ("surveyed (m)", Align::Right),
+            ("ratio", Align::Right),
+            (after.as_str(), Align::Right),
+            ("ratio ", Align::Right),
+        ]);
+        for nav in &report.navigators {
+            let mapped = nav
+                .methods
+                .iter()
+                .find(|m| m.method == "wnls")
+                .map(|m| m.rmse_2d_m);
+            if let (Some(a), Some(b)) = (mapped, report.surveyed_wnls_rmse_2d_m.get(&nav.vehicle)) {
+                let (late, late_ratio) = report
+                    .wnls_rmse_after_map_complete_m
+                    .get(&nav.vehicle)
+                    .map_or((String::new(), String::new()), |[x, y]| {
+                        (
+                            format!("{} vs {}", metres(*x), metres(*y)),
+                            format!("{:.2}", x / y),
+                        )
+                    });
+                t.row(vec![
+                    nav.vehicle.clone(),
+                    metres(a),
+                    metres(*b),
+                    format!("{:.2}", a / b),
+                    late,
+                    late_ratio,
+                ]);
+            }
+        }
+        out.push_str(&t.render());
+    }
     out.push_str("\nWrote:\n");
     for p in [Some(&files.csv), Some(&files.geojson), files.png.as_ref()]
         .into_iter()
@@ -214,6 +305,12 @@ pub struct JsonSummary<'a> {
     origin_lat_lon_h: [f64; 3],
     navigators: Vec<NavigatorSummary<'a>>,
     bts: &'a [BtsReport],
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    surveyed_wnls_rmse_2d_m: &'a std::collections::BTreeMap<String, f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    map_complete_s: Option<f64>,
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    wnls_rmse_after_map_complete_m: &'a std::collections::BTreeMap<String, [f64; 2]>,
     outputs: &'a WrittenFiles,
 }
 
@@ -249,6 +346,9 @@ impl<'a> JsonSummary<'a> {
             origin_lat_lon_h,
             navigators,
             bts,
+            surveyed_wnls_rmse_2d_m,
+            map_complete_s,
+            wnls_rmse_after_map_complete_m,
         } = report;
         let navigators = navigators
             .iter()
@@ -291,6 +391,9 @@ impl<'a> JsonSummary<'a> {
             origin_lat_lon_h: *origin_lat_lon_h,
             navigators,
             bts,
+            surveyed_wnls_rmse_2d_m,
+            map_complete_s: *map_complete_s,
+            wnls_rmse_after_map_complete_m,
             outputs,
         }
     }
@@ -360,10 +463,17 @@ mod tests {
     fn bts_table_says_when_position_is_not_observable() {
         let r = sample_report();
         let text = bts_table(&r.bts).render();
-        assert!(
-            text.lines()
-                .nth(2)
-                .is_some_and(|l| l.ends_with("1.00              0.80")),
+        let first: Vec<&str> = text
+            .lines()
+            .nth(2)
+            .unwrap_or_default()
+            .split_whitespace()
+            .collect();
+        assert_eq!(
+            first,
+            [
+                "s1/0", "cdma", "1.23", "20", "surveyed", "1.00", "0.80", "yes"
+            ],
             "{text}"
         );
         let last = text.lines().nth(3).unwrap_or_default();
@@ -372,6 +482,23 @@ mod tests {
             last.contains("n/a") && last.trim_end().ends_with("not observable"),
             "{text}"
         );
+    }
+
+    #[test]
+    fn mapping_table_lists_unsurveyed_towers_against_time() {
+        let r = sample_report();
+        let t = mapping_table(&r.bts)
+            .expect("one unsurveyed tower")
+            .render();
+        let row: Vec<&str> = t
+            .lines()
+            .nth(2)
+            .unwrap_or_default()
+            .split_whitespace()
+            .collect();
+        assert_eq!(row, ["0", "-"], "{t}");
+        assert!(t.lines().next().is_some_and(|h| h.contains("s2/1")), "{t}");
+        assert!(mapping_table(&r.bts[..1]).is_none());
     }
 
     #[test]

@@ -33,7 +33,9 @@ pub fn run_file(args: &RunArgs) -> Result<()> {
 /// Runs a parsed scenario and produces every output `opts` asks for.
 pub fn execute(scenario: &Scenario, opts: &OutputArgs) -> Result<()> {
     let progress = EpochProgress::new(!opts.quiet && !opts.json, &scenario.name);
-    let result = offline::run(scenario, &mut |done, total| progress.update(done, total));
+    // With unsurveyed BTS the scenario runs twice: as given, and with every BTS surveyed as
+    // the reference of the navigators' accuracy.
+    let result = offline::run_compared(scenario, &mut |done, total| progress.update(done, total));
     progress.finish();
     let report =
         result.with_context(|| format!("running scenario {}", scenario_label(scenario)))?;

@@ -41,6 +41,9 @@ pub fn sample_report() -> RunReport {
                 mapped_position_m: Some([501.0, 500.0, 30.0]),
                 mapped_position_error_m: Some(1.0),
                 mapped_position_sigma_m: Some(0.8),
+                prior: "surveyed".into(),
+                inside_95_ellipse: Some(true),
+                mapping_track: Vec::new(),
             },
             BtsReport {
                 tx: "s2/1".into(),
@@ -51,7 +54,17 @@ pub fn sample_report() -> RunReport {
                 mapped_position_m: None,
                 mapped_position_error_m: None,
                 mapped_position_sigma_m: None,
+                prior: "none".into(),
+                inside_95_ellipse: None,
+                mapping_track: vec![cellnav_sim::report::MappingPoint {
+                    t_s: 0.0,
+                    error_2d_m: None,
+                    ellipse_95_major_m: None,
+                }],
             },
         ],
+        surveyed_wnls_rmse_2d_m: Default::default(),
+        map_complete_s: None,
+        wnls_rmse_after_map_complete_m: Default::default(),
     }
 }

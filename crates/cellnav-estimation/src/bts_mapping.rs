@@ -8,16 +8,23 @@
 //! `[c dt_s, c dt_s_dot]`, which evolves with the clock model of Section 3.
 //!
 //! Two phases:
-//! 1. Batch: observations are buffered until a weighted Gauss-Newton fit of
-//!    `[r_s, b0, b1]` (clock `b0 + b1 (t - t_ref)` over the window, multi-start) is
-//!    observable: the normal matrix is well conditioned and the position standard deviation
-//!    is below `max_position_sigma_m`. One stationary mapper, for instance, never passes (its
-//!    constant range is indistinguishable from a clock bias).
-//! 2. EKF: seeded from the batch solution, with the clock process noise of the window added,
-//!    it absorbs every later observation; the clock evolves with `F_clk`, `Q_clk`.
+//! 1. Batch ([`batch`]): observations are buffered (a sliding window of up to
+//!    `max_window_s`) and, every so often, fitted by weighted Gauss-Newton on the position and
+//!    a chain of clock bins tied by the clock model, from several starts (the prior among
+//!    them). A fit is accepted only when it explains the data (chi-square), lies away from
+//!    every mapper, sees the mappers over a spread of bearings, and the pseudoranges alone
+//!    (without the prior) determine the position below `max_position_sigma_m`. One stationary
+//!    mapper, for instance, never passes (its constant range is indistinguishable from a clock
+//!    bias).
+//! 2. EKF: seeded from the accepted batch (position, the last bin's clock and their joint
+//!    covariance), it absorbs every later observation; the clock evolves with `F_clk`,
+//!    `Q_clk`. The EKF carries the window's information forward, so nothing is refitted.
 //!
-//! [`BtsPositionMapper::estimate`] refuses, with the reason, to report a position the data
-//! cannot determine.
+//! The prior ([`PositionPrior`]) is a coarse position with a sigma (an OpenCellID or MLS
+//! centroid with its `range`), or nothing. [`BtsPositionMapper::estimate`] refuses, with the
+//! reason, to report a position the data cannot determine.
+
+mod batch;
 
 use cellnav_geo::GpsTime;
 use nalgebra::{DMatrix, DVector, Vector3};
@@ -25,10 +32,26 @@ use serde::{Deserialize, Serialize};
 
 use crate::clock::ClockModel;
 use crate::error::{EstimationError, finite, positive};
-use crate::linalg::{spd_inverse, symmetrize};
+use crate::linalg::symmetrize;
 use crate::mapper::MapperObservation;
-use crate::stats::chi2_quantile;
 use crate::wnls::WnlsMode;
+
+/// What is known of a BTS position before any mapper measured it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum PositionPrior {
+    /// Nothing: the first batch that passes the checks initialises the position.
+    #[default]
+    None,
+    /// A coarse horizontal position (a cell database's centroid) with a per-axis standard
+    /// deviation (the database's `range`, hundreds of metres).
+    Coarse {
+        /// Position (m); in 2-D the third coordinate is ignored.
+        position_m: Vector3<f64>,
+        /// Standard deviation per horizontal axis (m).
+        sigma_m: f64,
+    },
+}
 
 /// Mapping settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -43,11 +66,31 @@ pub struct PositionMapperConfig {
     pub min_observations: usize,
     /// Most observations kept while waiting for observability (oldest dropped beyond).
     pub max_buffer: usize,
-    /// Longest span of buffered observations the batch fits (s): its clock is a bias and a
-    /// drift, which an OCXO follows to decimetres over two minutes (Table 2 row 1:
-    /// `c sqrt(S_ddt T^3 / 3) = 0.2 m` at `T = 120 s`) but not over ten. Older ones are dropped
-    /// while the BTS is still unobservable.
+    /// Longest span of buffered observations the batch fits (s); older ones are dropped while
+    /// the BTS is still unobservable. Default 1200: moving mappers need minutes of driving
+    /// before their geometry determines a BTS kilometres away.
     pub max_window_s: f64,
+    /// Length of one clock bin of the batch (s). Default 60: an OCXO departs from a straight
+    /// line by `c sqrt(S_ddt T^3 / 3)` = 0.07 m in 60 s (Table 2 row 1).
+    pub clock_bin_s: f64,
+    /// Smallest spread of the bearings from the fitted BTS to the mapper positions (deg) at
+    /// which a batch is accepted. Default 15: over a narrower arc range and clock trade off,
+    /// and a wrong minimum can look well determined.
+    pub min_bearing_spread_deg: f64,
+    /// The prior of the position.
+    pub prior: PositionPrior,
+    /// Interval (s) beyond which one mapper's errors on this BTS are taken as independent.
+    /// Multipath, the DLL's tracking error and the mapper's GNSS error persist over seconds
+    /// to tens of seconds, so observations of one mapper closer together than this carry
+    /// less than independent information: each is weighted as `dt / interval` of one (its
+    /// variance multiplied by `interval / dt`, `dt` the time since that mapper's previous
+    /// observation). Without it the covariance shrinks as `1 / n` while the error does not,
+    /// and the 95 % ellipses miss the truth. Default 20 s (assumed: a persistent multipath
+    /// correlation time in urban driving); 0 treats every observation as independent.
+    pub error_correlation_s: f64,
+    /// Fewest independent observations (`sum dt / error_correlation_s` over the window) a
+    /// batch needs. Default 10: 2.5 per unknown of a 2-D position and clock.
+    pub min_effective_observations: f64,
     /// A fitted BTS closer than this to a mapper position is refused (m). Near a mapper the
     /// meter-level jitter of its GNSS positions looks like geometry and gives spurious,
     /// over-confident fits (seen with one stationary mapper); a BTS that close is also
@@ -60,7 +103,7 @@ pub struct PositionMapperConfig {
 }
 
 impl PositionMapperConfig {
-    /// Defaults: report below 20 m, try after 20 observations, buffer up to 5000.
+    /// Defaults: report below 20 m, try after 20 observations, buffer up to 5000, no prior.
     pub fn new(mode: WnlsMode, clock: ClockModel) -> Self {
         Self {
             mode,
@@ -68,10 +111,20 @@ impl PositionMapperConfig {
             max_position_sigma_m: 20.0,
             min_observations: 20,
             max_buffer: 5000,
-            max_window_s: 120.0,
+            max_window_s: 1200.0,
+            clock_bin_s: 60.0,
+            min_bearing_spread_deg: 15.0,
+            prior: PositionPrior::None,
+            error_correlation_s: 20.0,
+            min_effective_observations: 10.0,
             min_mapper_distance_m: 100.0,
             outlier_gate: 10.83,
         }
+    }
+
+    /// The same with `prior`.
+    pub fn with_prior(self, prior: PositionPrior) -> Self {
+        Self { prior, ..self }
     }
 
     fn dims(&self) -> usize {
@@ -104,6 +157,9 @@ pub struct BtsPositionEstimate {
     pub clock_drift_mps: f64,
     /// Variance of `c dt_s` (m^2).
     pub clock_bias_variance_m2: f64,
+    /// Joint covariance of `[r_s (dims), c dt_s, c dt_s_dot]`: the position's correlation with
+    /// the clock, which a navigator's predicted range needs.
+    pub covariance: DMatrix<f64>,
     /// Observations absorbed.
     pub observations: usize,
     /// Observations rejected as outliers.
@@ -111,6 +167,7 @@ pub struct BtsPositionEstimate {
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[allow(non_snake_case)]
 struct Ekf {
     time: GpsTime,
     x: DVector<f64>,
@@ -121,11 +178,20 @@ struct Ekf {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BtsPositionMapper {
     config: PositionMapperConfig,
-    buffer: Vec<(GpsTime, MapperObservation)>,
+    buffer: Vec<batch::Sample>,
     ekf: Option<Ekf>,
     observations: usize,
     rejected: usize,
     reason: String,
+    /// The last batch's position, the warm start of the next.
+    #[serde(default)]
+    last_fit: Option<Vector3<f64>>,
+    /// Buffer length at which the next batch is tried.
+    #[serde(default)]
+    next_try: usize,
+    /// Each mapper's latest observation time (for `error_correlation_s`).
+    #[serde(default)]
+    last_seen: std::collections::BTreeMap<String, GpsTime>,
 }
 
 /// `y = rho - c dt_r`, the range-minus-clock observation.
@@ -143,8 +209,27 @@ impl BtsPositionMapper {
     /// A mapper with no data.
     pub fn new(config: PositionMapperConfig) -> Result<Self, EstimationError> {
         positive("max_position_sigma_m", config.max_position_sigma_m)?;
+        positive("clock_bin_s", config.clock_bin_s)?;
+        positive("max_window_s", config.max_window_s)?;
+        if !(config.error_correlation_s >= 0.0 && config.error_correlation_s.is_finite()) {
+            return Err(EstimationError::InvalidParameter {
+                name: "error_correlation_s",
+                value: config.error_correlation_s,
+                reason: "must be finite and >= 0",
+            });
+        }
         if let WnlsMode::Planar { height_m } = config.mode {
             finite("height_m", height_m)?;
+        }
+        if let PositionPrior::Coarse {
+            position_m,
+            sigma_m,
+        } = config.prior
+        {
+            for v in position_m.iter() {
+                finite("prior position_m", *v)?;
+            }
+            positive("prior sigma_m", sigma_m)?;
         }
         Ok(Self {
             config,
@@ -153,12 +238,41 @@ impl BtsPositionMapper {
             observations: 0,
             rejected: 0,
             reason: "no observations yet".into(),
+            last_fit: None,
+            next_try: 0,
+            last_seen: std::collections::BTreeMap::new(),
         })
     }
 
-    /// Adds one observation made at `time` (not before the last one once mapping started).
+    /// Adds one observation made at `time` (not before the last one once mapping started)
+    /// by an anonymous mapper (all observations added this way count as one mapper's).
     pub fn add(&mut self, time: GpsTime, obs: MapperObservation) -> Result<(), EstimationError> {
+        self.add_from("", time, obs)
+    }
+
+    /// Adds one observation made at `time` by `mapper` (not before the last one once mapping
+    /// started); its variance is inflated by `error_correlation_s` (see there).
+    pub fn add_from(
+        &mut self,
+        mapper: &str,
+        time: GpsTime,
+        obs: MapperObservation,
+    ) -> Result<(), EstimationError> {
         let y = observable_y(&obs)?;
+        let tau = self.config.error_correlation_s;
+        let inflation = if tau > 0.0 {
+            let dt_s = self
+                .last_seen
+                .get(mapper)
+                .map_or(tau, |t| (time.0 - t.0) as f64 * 1e-9)
+                .max(1e-3);
+            (tau / dt_s).max(1.0)
+        } else {
+            1.0
+        };
+        if self.last_seen.get(mapper).is_none_or(|t| time > *t) {
+            self.last_seen.insert(mapper.to_string(), time);
+        }
         match &mut self.ekf {
             Some(ekf) => {
                 if time < ekf.time {
@@ -167,14 +281,18 @@ impl BtsPositionMapper {
                         current_ns: ekf.time.0,
                     });
                 }
-                if ekf_update(&self.config, ekf, time, &obs, y)? {
+                if ekf_update(&self.config, ekf, time, &obs, inflation, y)? {
                     self.observations += 1;
                 } else {
                     self.rejected += 1;
                 }
             }
             None => {
-                self.buffer.push((time, obs));
+                self.buffer.push(batch::Sample {
+                    time,
+                    obs,
+                    inflation,
+                });
                 self.observations += 1;
                 if self.buffer.len() > self.config.max_buffer {
                     self.buffer.remove(0);
@@ -182,23 +300,55 @@ impl BtsPositionMapper {
                 let window_ns = (self.config.max_window_s * 1e9) as i64;
                 let oldest_kept = self
                     .buffer
-                    .partition_point(|(t, _)| time.0 - t.0 > window_ns);
+                    .partition_point(|s| time.0 - s.time.0 > window_ns);
                 self.buffer.drain(..oldest_kept);
-                if self.buffer.len() >= self.config.min_observations {
+                let n = self.buffer.len();
+                if n >= self.config.min_observations && n >= self.next_try {
                     self.try_initialise();
+                    // Batches cost O(buffer): tried again once the buffer grew by a tenth
+                    // (at least 10 observations), so the total stays O(n log n).
+                    self.next_try = self.buffer.len() + (self.buffer.len() / 10).max(10);
                 }
             }
         }
         Ok(())
     }
 
+    /// Whether the position mapping passed its batch and runs recursively.
+    pub fn initialised(&self) -> bool {
+        self.ekf.is_some()
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &PositionMapperConfig {
+        &self.config
+    }
+
+    /// Observations buffered while waiting for a batch to pass.
+    pub fn buffered(&self) -> usize {
+        self.buffer.len()
+    }
+
+    /// Why no position is reported yet (the last batch's refusal).
+    pub fn reason(&self) -> &str {
+        &self.reason
+    }
+
     fn try_initialise(&mut self) {
-        match batch_fit(&self.config, &self.buffer) {
-            Ok(ekf) => {
+        match batch::batch_fit(&self.config, &self.buffer, self.last_fit) {
+            Ok((ekf, rejected)) => {
                 self.ekf = Some(ekf);
+                self.rejected += rejected;
+                // What shaped the estimate: the window's observations the batch kept.
+                self.observations = self.buffer.len() - rejected;
                 self.buffer.clear();
             }
-            Err(e) => self.reason = e.to_string(),
+            Err((e, fit)) => {
+                self.reason = e.to_string();
+                if fit.is_some() {
+                    self.last_fit = fit;
+                }
+            }
         }
     }
 
@@ -236,6 +386,7 @@ impl BtsPositionMapper {
             clock_bias_m: ekf.x[d],
             clock_drift_mps: ekf.x[d + 1],
             clock_bias_variance_m2: ekf.P[(d, d)],
+            covariance: ekf.P.clone(),
             observations: self.observations,
             rejected: self.rejected,
         })
@@ -247,6 +398,7 @@ fn ekf_update(
     ekf: &mut Ekf,
     time: GpsTime,
     obs: &MapperObservation,
+    inflation: f64,
     y: f64,
 ) -> Result<bool, EstimationError> {
     let d = config.dims();
@@ -281,192 +433,19 @@ fn ekf_update(
     }
     h[d] = -1.0;
     let ph = &ekf.P * &h;
-    let s = h.dot(&ph) + obs.noise_variance_m2;
-    let k = &ph / s;
+    let hph = h.dot(&ph);
     let nu = y - (range - ekf.x[d]);
-    if nu * nu / s > config.outlier_gate {
+    // Gate on the marginal variance (an outlier is judged by the error one observation can
+    // have), update with the inflated one (the information it adds to its correlated
+    // neighbours).
+    if nu * nu / (hph + obs.noise_variance_m2) > config.outlier_gate {
         return Ok(false);
     }
+    let k = &ph / (hph + obs.noise_variance_m2 * inflation);
     ekf.x += &k * nu;
     ekf.P -= &k * ph.transpose();
     symmetrize(&mut ekf.P);
     Ok(true)
-}
-
-/// Weighted Gauss-Newton on `[r_s, b0, b1]` from several starts; returns the EKF seed.
-fn batch_fit(
-    config: &PositionMapperConfig,
-    data: &[(GpsTime, MapperObservation)],
-) -> Result<Ekf, EstimationError> {
-    let first = batch_fit_once(config, data)?;
-    // Drop the observations whose squared normalised residual exceeds the gate (multipath,
-    // NLOS) and fit again, once.
-    let t_ref = data.last().map(|(t, _)| *t).unwrap_or(GpsTime(0));
-    let kept: Vec<_> = data
-        .iter()
-        .filter(|(t, o)| {
-            let d = config.dims();
-            let dt = (t.0 - t_ref.0) as f64 * 1e-9;
-            let range = (o.mapper_position_m - config.position(&first.x)).norm();
-            let res = o.pseudorange_m
-                - o.mapper_clock_bias_m
-                - (range - first.x[d] - first.x[d + 1] * dt);
-            res * res / o.noise_variance_m2 <= config.outlier_gate
-        })
-        .copied()
-        .collect();
-    if kept.len() == data.len() || kept.len() < config.min_observations {
-        Ok(first)
-    } else {
-        batch_fit_once(config, &kept)
-    }
-}
-
-/// One multi-start batch fit (see [`batch_fit`]).
-fn batch_fit_once(
-    config: &PositionMapperConfig,
-    data: &[(GpsTime, MapperObservation)],
-) -> Result<Ekf, EstimationError> {
-    let d = config.dims();
-    let n = d + 2;
-    let t_ref = data.last().map(|(t, _)| *t).unwrap_or(GpsTime(0));
-    let t_first = data.first().map(|(t, _)| *t).unwrap_or(GpsTime(0));
-    let centroid = data
-        .iter()
-        .fold(Vector3::zeros(), |a, (_, o)| a + o.mapper_position_m)
-        / data.len().max(1) as f64;
-    let spread = data
-        .iter()
-        .map(|(_, o)| (o.mapper_position_m - centroid).norm())
-        .fold(0.0, f64::max);
-    let radius = spread + 1000.0;
-    // Starts on a ring around the mappers (not at their centroid, where the spurious fits of
-    // `min_mapper_distance_m` live).
-    let mut starts = Vec::with_capacity(8);
-    for k in 0..8 {
-        let a = k as f64 * std::f64::consts::FRAC_PI_4;
-        starts.push(centroid + Vector3::new(radius * a.cos(), radius * a.sin(), 0.0));
-    }
-    let mut best: Option<(f64, DVector<f64>, DMatrix<f64>)> = None;
-    let mut last_err = EstimationError::Unobservable {
-        what: "no start converged".into(),
-    };
-    for start in starts {
-        let mut x = DVector::zeros(n);
-        for k in 0..d {
-            x[k] = start[k];
-        }
-        match gauss_newton(config, data, t_ref, x) {
-            Ok((cost, x, cov)) => {
-                if best.as_ref().is_none_or(|(c, _, _)| cost < *c) {
-                    best = Some((cost, x, cov));
-                }
-            }
-            Err(e) => last_err = e,
-        }
-    }
-    let (cost, x, mut P) = best.ok_or(last_err)?;
-    // The fit must explain the data: its weighted sum of squared residuals is chi-square
-    // with m - n dof under the model. A larger one is a wrong minimum or unmodelled errors
-    // (multipath), and its covariance would be over-confident.
-    let dof = data.len().saturating_sub(config.dims() + 2);
-    if dof > 0 && cost > chi2_quantile(0.999, dof as f64) {
-        return Err(EstimationError::Unobservable {
-            what: format!(
-                "the best fit does not explain the data (weighted residuals {cost:.0} for {dof} dof)"
-            ),
-        });
-    }
-    let fitted = config.position(&x);
-    let closest = data
-        .iter()
-        .map(|(_, o)| (o.mapper_position_m - fitted).norm())
-        .fold(f64::INFINITY, f64::min);
-    if closest < config.min_mapper_distance_m {
-        return Err(EstimationError::Unobservable {
-            what: format!(
-                "best fit lies {closest:.1} m from a mapper position (< {} m): the mappers' \
-                 geometry does not determine the BTS",
-                config.min_mapper_distance_m
-            ),
-        });
-    }
-    let pos = P.view((0, 0), (d, d)).into_owned();
-    let worst = pos.symmetric_eigenvalues().max().max(0.0).sqrt();
-    if worst > config.max_position_sigma_m {
-        return Err(EstimationError::Unobservable {
-            what: format!(
-                "position sigma {worst:.1} m from {} observations exceeds {} m",
-                data.len(),
-                config.max_position_sigma_m
-            ),
-        });
-    }
-    // The batch clock is linear over the window; add the clock noise the window really had.
-    let window_s = (t_ref.0 - t_first.0) as f64 * 1e-9;
-    let q = config.clock.q_range(window_s);
-    for a in 0..2 {
-        for b in 0..2 {
-            P[(d + a, d + b)] += q[(a, b)];
-        }
-    }
-    Ok(Ekf { time: t_ref, x, P })
-}
-
-type Fit = (f64, DVector<f64>, DMatrix<f64>);
-
-fn gauss_newton(
-    config: &PositionMapperConfig,
-    data: &[(GpsTime, MapperObservation)],
-    t_ref: GpsTime,
-    mut x: DVector<f64>,
-) -> Result<Fit, EstimationError> {
-    let d = config.dims();
-    let n = d + 2;
-    for _ in 0..50 {
-        let mut JtWJ = DMatrix::zeros(n, n);
-        let mut JtWr = DVector::zeros(n);
-        let mut cost = 0.0;
-        let r_s = config.position(&x);
-        for (t, obs) in data {
-            let y = observable_y(obs)?;
-            let dt = (t.0 - t_ref.0) as f64 * 1e-9;
-            let los = obs.mapper_position_m - r_s;
-            let range = los.norm().max(1e-3);
-            let mut j = DVector::zeros(n);
-            for k in 0..d {
-                j[k] = -los[k] / range;
-            }
-            j[d] = -1.0;
-            j[d + 1] = -dt;
-            let res = y - (range - x[d] - x[d + 1] * dt);
-            let w = 1.0 / obs.noise_variance_m2;
-            JtWJ += &j * j.transpose() * w;
-            JtWr += &j * (w * res);
-            cost += w * res * res;
-        }
-        let cov = spd_inverse(
-            &JtWJ,
-            "BTS mapping normal matrix (geometry or clock ambiguity)",
-        )?;
-        let dx = &cov * JtWr;
-        x += &dx;
-        if x.iter().any(|v| !v.is_finite()) || dx.norm() > 1e7 {
-            return Err(EstimationError::Diverged {
-                what: "BTS mapping batch",
-                iteration: 0,
-                step_m: dx.norm(),
-            });
-        }
-        if dx.norm() < 1e-4 {
-            return Ok((cost, x, cov));
-        }
-    }
-    Err(EstimationError::NotConverged {
-        what: "BTS mapping batch",
-        iterations: 50,
-        last_step_m: f64::NAN,
-    })
 }
 
 #[cfg(test)]

@@ -85,6 +85,13 @@ pub enum EstimationError {
         /// Its identifier.
         id: String,
     },
+    /// A fault was detected that the remaining redundancy cannot identify: the solution
+    /// exists but fails its consistency test, so it is not reported as a fix.
+    #[error("fault detected but not excluded: {what}")]
+    FaultNotExcluded {
+        /// The test that failed.
+        what: String,
+    },
 }
 
 /// Checks that `value` is finite, naming `field` otherwise.

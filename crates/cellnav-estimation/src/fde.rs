@@ -73,12 +73,7 @@ pub fn solve_wnls_fde(
             .iter()
             .zip(&solution.residuals_m)
             .enumerate()
-            .map(|(k, (m, r))| {
-                (
-                    k,
-                    r.abs() / (m.map_variance_m2 + m.noise_variance_m2).sqrt(),
-                )
-            })
+            .map(|(k, (m, r))| (k, r.abs() / m.variance_at(&solution.position_m).sqrt()))
             .max_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(k, _)| k)
             .unwrap_or(0);

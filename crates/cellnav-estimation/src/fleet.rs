@@ -17,10 +17,12 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::{Debug, Display};
 
 use cellnav_geo::GpsTime;
-use nalgebra::{DMatrix, Vector3};
+use nalgebra::{DMatrix, Matrix2, Matrix3, Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
-use crate::bts_mapping::{BtsPositionEstimate, BtsPositionMapper, PositionMapperConfig};
+use crate::bts_mapping::{
+    BtsPositionEstimate, BtsPositionMapper, PositionMapperConfig, PositionPrior,
+};
 use crate::clock::ClockModel;
 use crate::clock_filter::{BtsClockFilter, ClockEstimate};
 use crate::error::EstimationError;
@@ -95,12 +97,98 @@ pub struct BtsEntry {
     /// Observations rejected (gate, invalid).
     pub rejected: u64,
     consecutive_rejections: u64,
+    /// Covariance of a surveyed position (ENU m^2); zero when taken as exact.
+    #[serde(default)]
+    pub survey_covariance: Matrix3<f64>,
+    /// What was known of an unsurveyed position before mapping.
+    #[serde(default)]
+    pub prior: PositionPrior,
+}
+
+/// How well a BTS position is known.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PositionStatus {
+    /// Surveyed (or from a database trusted as a survey).
+    Surveyed,
+    /// Mapped from mapper pseudoranges.
+    Mapped,
+    /// Only a coarse prior (or nothing): not usable for navigation yet.
+    PriorOnly,
 }
 
 impl BtsEntry {
     /// Whether the BTS position can be used (surveyed or mapped).
     pub fn position_known(&self) -> bool {
         self.surveyed || self.mapped.is_some()
+    }
+
+    /// Surveyed, mapped or prior only.
+    pub fn status(&self) -> PositionStatus {
+        if self.surveyed {
+            PositionStatus::Surveyed
+        } else if self.mapped.is_some() {
+            PositionStatus::Mapped
+        } else {
+            PositionStatus::PriorOnly
+        }
+    }
+
+    /// The latest clock estimate: the clock filter's for a surveyed BTS, the position
+    /// mapping's (joint with the position) for a mapped one.
+    pub fn clock_estimate(&self) -> Option<ClockEstimate> {
+        if let Some(m) = self.mapped.as_ref().filter(|_| !self.surveyed) {
+            let d = m.covariance.nrows() - 2;
+            return Some(ClockEstimate {
+                time: m.time,
+                clock_bias_m: m.clock_bias_m,
+                clock_drift_mps: m.clock_drift_mps,
+                covariance: Matrix2::new(
+                    m.covariance[(d, d)],
+                    m.covariance[(d, d + 1)],
+                    m.covariance[(d + 1, d)],
+                    m.covariance[(d + 1, d + 1)],
+                ),
+            });
+        }
+        self.clock.as_ref().map(|f| *f.estimate())
+    }
+
+    /// The clock predicted to `time` with the clock model (chapter Section 3).
+    pub fn clock_at(&self, time: GpsTime) -> Option<ClockEstimate> {
+        let e = self.clock_estimate()?;
+        let dt_s = (time.0 - e.time.0) as f64 * 1e-9;
+        let x = Vector2::new(e.clock_bias_m, e.clock_drift_mps);
+        let (x, p) = self.clock_model.propagate(&x, &e.covariance, dt_s);
+        Some(ClockEstimate {
+            time,
+            clock_bias_m: x[0],
+            clock_drift_mps: x[1],
+            covariance: p,
+        })
+    }
+
+    /// The position covariance (ENU m^2, 3x3; a 2-D mapping has no height variance) and the
+    /// covariance of the position with the clock bias predicted to `time`: zero cross term
+    /// for a survey, `C[r, b] + dt C[r, b_dot]` for a mapped BTS (the bias at `time` is
+    /// `b + dt b_dot`).
+    pub fn position_uncertainty_at(&self, time: GpsTime) -> (Matrix3<f64>, Vector3<f64>) {
+        match self.mapped.as_ref().filter(|_| !self.surveyed) {
+            Some(m) => {
+                let d = m.covariance.nrows() - 2;
+                let dt_s = (time.0 - m.time.0) as f64 * 1e-9;
+                let mut p = Matrix3::zeros();
+                let mut c = Vector3::zeros();
+                for i in 0..d.min(3) {
+                    for j in 0..d.min(3) {
+                        p[(i, j)] = m.covariance[(i, j)];
+                    }
+                    c[i] = m.covariance[(i, d)] + dt_s * m.covariance[(i, d + 1)];
+                }
+                (p, c)
+            }
+            None => (self.survey_covariance, Vector3::zeros()),
+        }
     }
 }
 
@@ -156,6 +244,8 @@ impl<K: Ord + Clone + Debug> BtsMap<K> {
             updates: 0,
             rejected: 0,
             consecutive_rejections: 0,
+            survey_covariance: Matrix3::zeros(),
+            prior: PositionPrior::None,
         }
     }
 
@@ -165,15 +255,104 @@ impl<K: Ord + Clone + Debug> BtsMap<K> {
             .insert(key, Self::blank(position_m, true, clock));
     }
 
+    /// Adds a BTS with a surveyed position of covariance `covariance_m2` (ENU): the
+    /// navigators weigh its ranges with it.
+    pub fn insert_surveyed_with_covariance(
+        &mut self,
+        key: K,
+        position_m: Vector3<f64>,
+        covariance_m2: Matrix3<f64>,
+        clock: ClockModel,
+    ) {
+        let mut e = Self::blank(position_m, true, clock);
+        e.survey_covariance = covariance_m2;
+        self.entries.insert(key, e);
+    }
+
     /// Adds a BTS whose position is to be mapped (2-D, at the known `height_m`).
     pub fn insert_unsurveyed(&mut self, key: K, height_m: f64, clock: ClockModel) {
-        let mut e = Self::blank(Vector3::new(0.0, 0.0, height_m), false, clock);
-        e.mapper = BtsPositionMapper::new(PositionMapperConfig::new(
-            WnlsMode::Planar { height_m },
-            clock,
-        ))
+        self.insert_with_prior(key, height_m, clock, PositionPrior::None);
+    }
+
+    /// Adds a BTS whose position is to be mapped (2-D, at the known `height_m`) from a
+    /// coarse `prior` (a cell database's entry) or none.
+    pub fn insert_with_prior(
+        &mut self,
+        key: K,
+        height_m: f64,
+        clock: ClockModel,
+        prior: PositionPrior,
+    ) {
+        let start = match prior {
+            PositionPrior::Coarse { position_m, .. } => {
+                Vector3::new(position_m.x, position_m.y, height_m)
+            }
+            PositionPrior::None => Vector3::new(0.0, 0.0, height_m),
+        };
+        let mut e = Self::blank(start, false, clock);
+        e.prior = prior;
+        e.mapper = BtsPositionMapper::new(
+            PositionMapperConfig::new(WnlsMode::Planar { height_m }, clock).with_prior(prior),
+        )
         .ok();
         self.entries.insert(key, e);
+    }
+
+    /// Restores an unsurveyed BTS with its position mapping as it was stored (after a
+    /// restart): buffered window, or the recursive estimate with its covariance, so nothing
+    /// gathered is lost.
+    pub fn restore_mapping(
+        &mut self,
+        key: K,
+        clock: ClockModel,
+        mapper: BtsPositionMapper,
+        updates: u64,
+        mappers: Vec<String>,
+    ) {
+        let height_m = match mapper.config().mode {
+            WnlsMode::Planar { height_m } => height_m,
+            WnlsMode::ThreeD => 0.0,
+        };
+        let prior = mapper.config().prior;
+        let mut e = Self::blank(Vector3::new(0.0, 0.0, height_m), false, clock);
+        if let PositionPrior::Coarse { position_m, .. } = prior {
+            e.position_m = Vector3::new(position_m.x, position_m.y, height_m);
+        }
+        e.prior = prior;
+        e.mapped = mapper.estimate().ok();
+        if let Some(m) = &e.mapped {
+            e.position_m = m.position_m;
+        }
+        e.mapper = Some(mapper);
+        e.updates = updates;
+        e.mappers = mappers.into_iter().collect();
+        self.entries.insert(key, e);
+    }
+
+    /// Adds a BTS mapped elsewhere (a navigator's copy of the mapper's estimate): its
+    /// position, clock and their joint covariance are used as they are.
+    pub fn insert_mapped(&mut self, key: K, estimate: BtsPositionEstimate, clock: ClockModel) {
+        let mut e = Self::blank(estimate.position_m, false, clock);
+        e.updates = estimate.observations as u64;
+        e.mapped = Some(estimate);
+        self.entries.insert(key, e);
+    }
+
+    /// Sets the covariance of a surveyed position (ENU m^2); nothing for other entries.
+    pub fn set_survey_covariance(&mut self, key: &K, covariance_m2: Matrix3<f64>) {
+        if let Some(e) = self.entries.get_mut(key).filter(|e| e.surveyed) {
+            e.survey_covariance = covariance_m2;
+        }
+    }
+
+    /// Removes `key`; whether it was there.
+    pub fn remove(&mut self, key: &K) -> bool {
+        self.entries.remove(key).is_some()
+    }
+
+    /// The position mapping of `key`, if it is mapped here.
+    pub fn position_mapper(&self, key: &K) -> Option<&BtsPositionMapper> {
+        self.entries.get(key)?.mapper.as_ref()
     }
 
     /// Restores a BTS from a stored state (after a restart).
@@ -234,11 +413,7 @@ impl<K: Ord + Clone + Debug> BtsMap<K> {
 
     /// A BTS clock predicted to `time`, when it has a filter.
     pub fn clock_at(&self, key: &K, time: GpsTime) -> Option<ClockEstimate> {
-        self.entries
-            .get(key)?
-            .clock
-            .as_ref()
-            .map(|f| f.predict(time))
+        self.entries.get(key)?.clock_at(time)
     }
 
     /// Absorbs one observation by `mapper` (whose own state is known) at `time`; an
@@ -257,15 +432,30 @@ impl<K: Ord + Clone + Debug> BtsMap<K> {
         };
         let mut obs = obs;
         obs.noise_variance_m2 += config.pseudorange_sigma_floor_m.powi(2);
-        if let Some(m) = &mut e.mapper
-            && m.add(time, obs).is_ok()
-            && let Ok(est) = m.estimate()
-        {
+        if !e.surveyed {
+            // An unsurveyed BTS: position and clock are estimated jointly by its position
+            // mapping, whose clock is the BTS clock once the position is determined.
+            let Some(m) = &mut e.mapper else {
+                return ObserveOutcome::MappingOnly;
+            };
+            if let Err(err) = m.add_from(mapper, time, obs) {
+                e.rejected += 1;
+                return ObserveOutcome::Rejected(err);
+            }
+            let was_mapped = e.mapped.is_some();
+            e.mapped = m.estimate().ok();
+            let Some(est) = &e.mapped else {
+                return ObserveOutcome::MappingOnly;
+            };
             e.position_m = est.position_m;
-            e.mapped = Some(est);
-        }
-        if !e.position_known() {
-            return ObserveOutcome::MappingOnly;
+            e.updates = est.observations as u64;
+            e.rejected = est.rejected as u64;
+            e.mappers.insert(mapper.to_string());
+            return if was_mapped {
+                ObserveOutcome::Updated
+            } else {
+                ObserveOutcome::Started
+            };
         }
         let z = match obs.clock_bias_observation_m(&e.position_m) {
             Ok(z) => z,
@@ -426,14 +616,18 @@ impl VehicleNavigator {
         let meas: Vec<RangeMeasurement> = known
             .iter()
             .filter_map(|(p, e)| {
-                let clock = e.clock.as_ref()?.predict(time);
-                Some(RangeMeasurement::new(
-                    e.position_m,
-                    clock.clock_bias_m,
-                    clock.bias_variance_m2(),
-                    p.pseudorange_m,
-                    p.sigma_m.powi(2) + floor2,
-                ))
+                let clock = e.clock_at(time)?;
+                let (pos_cov, cross) = e.position_uncertainty_at(time);
+                Some(
+                    RangeMeasurement::new(
+                        e.position_m,
+                        clock.clock_bias_m,
+                        clock.bias_variance_m2(),
+                        p.pseudorange_m,
+                        p.sigma_m.powi(2) + floor2,
+                    )
+                    .with_tx_uncertainty(pos_cov, cross),
+                )
             })
             .collect();
         let wnls = (!meas.is_empty()).then(|| {
@@ -441,9 +635,25 @@ impl VehicleNavigator {
             config.mode = WnlsMode::Planar { height_m };
             self.wnls.set_config(config);
             if self.config.wnls_fde_false_alarm > 0.0 {
+                // Integrity as in receiver autonomous integrity monitoring: a solution whose
+                // residuals fail the test after every exclusion the redundancy allows is
+                // not a fix (with 4 towers in 2-D one fault is detectable, not isolable).
                 self.wnls
                     .solve_fde(&meas, self.config.wnls_fde_false_alarm)
-                    .map(|f| f.solution)
+                    .and_then(|f| {
+                        if f.consistent {
+                            Ok(f.solution)
+                        } else {
+                            Err(EstimationError::FaultNotExcluded {
+                                what: format!(
+                                    "weighted residuals {:.1} with {} measurements, {} excluded",
+                                    f.solution.weighted_ssr,
+                                    f.solution.residuals_m.len(),
+                                    f.excluded.len()
+                                ),
+                            })
+                        }
+                    })
             } else {
                 self.wnls.solve(&meas)
             }
@@ -477,14 +687,24 @@ impl VehicleNavigator {
             }
         }
         let ekf = self.ekf.as_mut().map(|ekf| {
+            let here = ekf.position_m();
             let slam: Vec<SlamMeasurement> = known
                 .iter()
-                .map(|(p, e)| SlamMeasurement {
-                    id: p.key.to_string(),
-                    tx_position_m: e.position_m,
-                    tx_clock: e.clock_model,
-                    pseudorange_m: p.pseudorange_m,
-                    variance_m2: p.sigma_m.powi(2) + floor2,
+                .map(|(p, e)| {
+                    // The EKF estimates the clocks itself; a mapped position's covariance
+                    // projected on the line of sight adds to the measurement variance.
+                    let (pos_cov, _) = e.position_uncertainty_at(time);
+                    let los = here - e.position_m;
+                    let u = los / los.norm().max(1e-3);
+                    SlamMeasurement {
+                        id: p.key.to_string(),
+                        tx_position_m: e.position_m,
+                        tx_clock: e.clock_model,
+                        pseudorange_m: p.pseudorange_m,
+                        variance_m2: p.sigma_m.powi(2)
+                            + floor2
+                            + (u.transpose() * pos_cov * u)[(0, 0)].max(0.0),
+                    }
                 })
                 .collect();
             let report = ekf.update(time, &slam)?;

@@ -6,6 +6,12 @@
 //! `x^(l+1) = x^(l) + (H' Sigma^-1 H)^-1 H' Sigma^-1 (rho - rho_hat^(l))`,
 //! `P = (H' Sigma^-1 H)^-1`, with `H = [G 1]`.
 //!
+//! A mapped transmitter's position is uncertain too: with `P_s` its position covariance,
+//! `c_s` the covariance of its position with its clock estimate and `u_i` the unit vector
+//! from the transmitter to the receiver, the predicted range `||r_r - r_s|| - c dt_s` errs
+//! by `-u_i' dr_s - d(c dt_s)`, so `Sigma_ii = C_ii + R_ii + u_i' P_s u_i + 2 u_i' c_s`
+//! (`Sigma = C + R + J P_bts J'`, recomputed at every iterate since `u_i` depends on it).
+//!
 //! Two modes: 3-D (`x_r = [x, y, z, c dt_r]`) and 2-D with known height (the chapter's 5.4.2
 //! and 5.4.3 set-ups: `x_r = [x, y, c dt_r]`, ranges still 3-D with the receiver at the given
 //! height). A step that increases the weighted cost is halved (damped Gauss-Newton), so the
@@ -13,7 +19,7 @@
 //! previous solution, see [`Navigator`]); a solution whose corrections keep growing is
 //! reported as diverged instead of returned.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::dop::{Dop, dop_from_jacobian};
@@ -34,6 +40,12 @@ pub struct RangeMeasurement {
     pub pseudorange_m: f64,
     /// Measurement noise variance, the entry of `R` (m^2).
     pub noise_variance_m2: f64,
+    /// Covariance of the transmitter position (m^2): zero for an exactly known one.
+    #[serde(default)]
+    pub tx_position_cov_m2: Matrix3<f64>,
+    /// Covariance of the transmitter position with its clock estimate `c dt_s` (m^2).
+    #[serde(default)]
+    pub tx_position_clock_cov_m2: Vector3<f64>,
 }
 
 impl RangeMeasurement {
@@ -51,7 +63,39 @@ impl RangeMeasurement {
             map_variance_m2,
             pseudorange_m,
             noise_variance_m2,
+            tx_position_cov_m2: Matrix3::zeros(),
+            tx_position_clock_cov_m2: Vector3::zeros(),
         }
+    }
+
+    /// The same with the transmitter position's covariance and its covariance with the
+    /// clock estimate (a mapped transmitter).
+    pub fn with_tx_uncertainty(
+        self,
+        position_cov_m2: Matrix3<f64>,
+        clock_cov_m2: Vector3<f64>,
+    ) -> Self {
+        Self {
+            tx_position_cov_m2: position_cov_m2,
+            tx_position_clock_cov_m2: clock_cov_m2,
+            ..self
+        }
+    }
+
+    /// `Sigma_ii` for a receiver at `receiver_m`: `C + R + u' P_s u + 2 u' c_s`.
+    pub fn variance_at(&self, receiver_m: &Vector3<f64>) -> f64 {
+        let base = self.map_variance_m2 + self.noise_variance_m2;
+        let los = receiver_m - self.tx_position_m;
+        let range = los.norm();
+        if range < 1e-3 {
+            return base + self.tx_position_cov_m2.trace();
+        }
+        let u = los / range;
+        let extra = (u.transpose() * self.tx_position_cov_m2 * u)[(0, 0)]
+            + 2.0 * u.dot(&self.tx_position_clock_cov_m2);
+        // The joint covariance is positive semi-definite, so `u' P u + 2 u' c + var(c dt_s)`
+        // is >= 0; the bound keeps a slightly inconsistent input from lowering Sigma below R.
+        self.noise_variance_m2 + (self.map_variance_m2 + extra).max(0.0)
     }
 
     fn validate(&self) -> Result<f64, EstimationError> {
@@ -61,6 +105,13 @@ impl RangeMeasurement {
         finite("tx_clock_bias_m", self.tx_clock_bias_m)?;
         finite("pseudorange_m", self.pseudorange_m)?;
         finite("map_variance_m2", self.map_variance_m2)?;
+        for v in self
+            .tx_position_cov_m2
+            .iter()
+            .chain(self.tx_position_clock_cov_m2.iter())
+        {
+            finite("tx_position_cov_m2", *v)?;
+        }
         if self.map_variance_m2 < 0.0 {
             return Err(EstimationError::InvalidParameter {
                 name: "map_variance_m2",
@@ -199,6 +250,12 @@ fn position_of(x: &DVector<f64>, config: &WnlsConfig) -> Vector3<f64> {
     }
 }
 
+/// `1 / Sigma_ii` at the iterate `x` ([`RangeMeasurement::variance_at`]).
+fn weights(meas: &[RangeMeasurement], x: &DVector<f64>, config: &WnlsConfig) -> DVector<f64> {
+    let r = position_of(x, config);
+    DVector::from_iterator(meas.len(), meas.iter().map(|m| 1.0 / m.variance_at(&r)))
+}
+
 fn weighted_cost(rho: &DVector<f64>, pred: &DVector<f64>, w: &DVector<f64>) -> f64 {
     (rho - pred).component_mul(&(rho - pred)).dot(w)
 }
@@ -221,9 +278,8 @@ pub fn solve_wnls(
             got: meas.len(),
         });
     }
-    let mut w = DVector::zeros(meas.len());
-    for (i, m) in meas.iter().enumerate() {
-        w[i] = 1.0 / m.validate()?;
+    for m in meas {
+        m.validate()?;
     }
     let rho = DVector::from_iterator(meas.len(), meas.iter().map(|m| m.pseudorange_m));
     let mut x = DVector::zeros(d + 1);
@@ -235,6 +291,7 @@ pub fn solve_wnls(
     }
     let mut last_step = f64::INFINITY;
     for iteration in 1..=config.max_iterations {
+        let w = weights(meas, &x, config);
         let (pred, h) = linearize(meas, &x, config)?;
         let mut hw = h.clone();
         for i in 0..meas.len() {
@@ -267,6 +324,7 @@ pub fn solve_wnls(
         x = candidate;
         last_step = step * alpha;
         if last_step < config.tolerance_m {
+            let w = weights(meas, &x, config);
             return finish(meas, x, &w, &rho, config, iteration);
         }
     }

@@ -94,8 +94,8 @@ pub mod trajectory;
 
 pub use error::SimError;
 pub use measurement::{
-    Epoch, GnssFix, Pseudorange, PseudorangeTruth, TransmitterInfo, TransmitterTruth, TxId,
-    VehicleEpoch, VehicleTruth,
+    Epoch, GnssFix, Pseudorange, PseudorangeTruth, SitePrior, TransmitterInfo, TransmitterTruth,
+    TxId, VehicleEpoch, VehicleTruth,
 };
 pub use scenario::{Role, Scenario, System};
 pub use simulator::Simulator;

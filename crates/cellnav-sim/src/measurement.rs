@@ -71,6 +71,27 @@ pub struct TransmitterInfo {
     pub beamwidth_deg: Option<f64>,
     /// LTE antenna ports.
     pub lte_ports: Option<u8>,
+    /// What the estimators are told of the position.
+    #[serde(default)]
+    pub prior: SitePrior,
+}
+
+/// A site position as the fleet's estimators first know it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum SitePrior {
+    /// The true position (a survey).
+    #[default]
+    Surveyed,
+    /// Nothing.
+    None,
+    /// A coarse database entry.
+    Coarse {
+        /// Centroid (ENU m; the height is the true one).
+        position_m: [f64; 3],
+        /// Per-axis horizontal standard deviation (m).
+        sigma_m: f64,
+    },
 }
 
 /// True state of one transmitter at an epoch.

@@ -11,6 +11,10 @@
 //!   from the vehicle's GNSS fix (else from the WNLS) and aided by its fixes while it has
 //!   them ("mapping mode", Section 9.1).
 //!
+//! A BTS whose scenario `position_prior` is not `"surveyed"` enters the map unsurveyed, with
+//! the database centroid as a coarse prior or with nothing, and is mapped by the map itself
+//! (the services' code); its estimate is scored against time and against its 95 % ellipse.
+//!
 //! The mapper's own GNSS errors enter its observation variance:
 //! `sigma^2 = sigma_rho^2 + sigma_gnss_pos^2 + sigma_gnss_clk^2` (the position error projects
 //! onto the line of sight with at most its per-axis variance); the scenario's
@@ -19,7 +23,9 @@
 use std::collections::BTreeMap;
 
 use cellnav_estimation::ClockModel;
-use cellnav_estimation::bts_mapping::{BtsPositionMapper, PositionMapperConfig};
+use cellnav_estimation::bts_mapping::{
+    BtsPositionEstimate, BtsPositionMapper, PositionMapperConfig, PositionPrior,
+};
 use cellnav_estimation::fleet::{
     BtsMap, FleetConfig, NavPseudorange, ObserveOutcome, VehicleNavigator,
 };
@@ -28,8 +34,10 @@ use cellnav_estimation::wnls::WnlsMode;
 use nalgebra::{DMatrix, Vector3};
 
 use crate::error::SimError;
-use crate::measurement::{Epoch, TransmitterInfo, TxId, to_array3, to_vector3};
-use crate::report::{BtsReport, MethodReport, NavigatorReport, RunReport, TrackPoint};
+use crate::measurement::{Epoch, SitePrior, TransmitterInfo, TxId, to_array3, to_vector3};
+use crate::report::{
+    BtsReport, MappingPoint, MethodReport, NavigatorReport, RunReport, TrackPoint,
+};
 use crate::scenario::{EstimatorConfig, Role, Scenario};
 use crate::simulator::Simulator;
 
@@ -50,7 +58,16 @@ struct BtsScore {
     clock_sq_err: f64,
     clock_epochs: usize,
     mapper: Option<BtsPositionMapper>,
+    track: Vec<MappingPoint>,
+    final_estimate: Option<BtsPositionEstimate>,
 }
+
+/// Interval of the mapping track (s).
+pub const MAPPING_TRACK_INTERVAL_S: f64 = 10.0;
+
+/// The 95 % point of chi-square with 2 dof: a horizontal NEES below it is inside the 95 %
+/// ellipse.
+pub const CHI2_2DOF_95: f64 = 5.991;
 
 /// The fleet settings a scenario asks for.
 pub fn fleet_config(e: &EstimatorConfig) -> FleetConfig {
@@ -124,20 +141,38 @@ pub fn run(
             .copied()
             .unwrap_or(1);
         info.clock = estimator_clock_model(&info, scenario, sectors);
-        map.insert_surveyed(info.tx.clone(), to_vector3(&info.position_m), info.clock);
-        let mapper = PositionMapperConfig::new(
-            WnlsMode::Planar {
-                height_m: info.position_m[2],
-            },
-            info.clock,
-        );
+        let height_m = info.position_m[2];
+        let side_mapper = match info.prior {
+            SitePrior::Surveyed => {
+                map.insert_surveyed(info.tx.clone(), to_vector3(&info.position_m), info.clock);
+                let mapper = PositionMapperConfig::new(WnlsMode::Planar { height_m }, info.clock);
+                BtsPositionMapper::new(mapper).ok()
+            }
+            SitePrior::None => {
+                map.insert_with_prior(info.tx.clone(), height_m, info.clock, PositionPrior::None);
+                None
+            }
+            SitePrior::Coarse {
+                position_m,
+                sigma_m,
+            } => {
+                let prior = PositionPrior::Coarse {
+                    position_m: to_vector3(&position_m),
+                    sigma_m,
+                };
+                map.insert_with_prior(info.tx.clone(), height_m, info.clock, prior);
+                None
+            }
+        };
         scores.insert(
             info.tx.clone(),
             BtsScore {
-                mapper: BtsPositionMapper::new(mapper).ok(),
+                mapper: side_mapper,
                 info,
                 clock_sq_err: 0.0,
                 clock_epochs: 0,
+                track: Vec::new(),
+                final_estimate: None,
             },
         );
     }
@@ -164,8 +199,13 @@ pub fn run(
         })
         .collect();
     let mut epochs = 0usize;
+    let mut next_track_s = 0.0;
     for epoch in sim {
         map_epoch(&epoch, &mut map, &mut scores);
+        if epoch.t_s + 1e-9 >= next_track_s {
+            track_mapping(epoch.t_s, &map, &mut scores);
+            next_track_s += MAPPING_TRACK_INTERVAL_S;
+        }
         for nav in &mut navs {
             navigate_epoch(&epoch, nav, &map);
         }
@@ -193,8 +233,124 @@ pub fn run(
                 ],
             })
             .collect(),
-        bts: scores.into_values().map(bts_report).collect(),
+        bts: scores
+            .into_iter()
+            .map(|(tx, mut b)| {
+                b.final_estimate = map.entry(&tx).and_then(|e| e.mapped.clone());
+                bts_report(b)
+            })
+            .collect(),
+        surveyed_wnls_rmse_2d_m: BTreeMap::new(),
+        map_complete_s: None,
+        wnls_rmse_after_map_complete_m: BTreeMap::new(),
     })
+}
+
+/// The first track time at which every unsurveyed BTS of `report` had a mapped position.
+fn map_complete_s(report: &RunReport) -> Option<f64> {
+    let tracks: Vec<_> = report
+        .bts
+        .iter()
+        .filter(|b| !b.mapping_track.is_empty())
+        .collect();
+    let n = tracks.first()?.mapping_track.len();
+    (0..n)
+        .find(|&i| {
+            tracks.iter().all(|b| {
+                b.mapping_track
+                    .get(i)
+                    .is_some_and(|p| p.error_2d_m.is_some())
+            })
+        })
+        .map(|i| tracks[0].mapping_track[i].t_s)
+}
+
+fn wnls_rmse_from(report: &RunReport, vehicle: &str, from_s: f64) -> Option<f64> {
+    let nav = report.navigators.iter().find(|n| n.vehicle == vehicle)?;
+    let m = nav.methods.iter().find(|m| m.method == "wnls")?;
+    let errs: Vec<f64> = m
+        .track
+        .iter()
+        .filter(|p| p.t_s >= from_s)
+        .map(|p| {
+            (p.estimate_m[0] - p.truth_m[0]).powi(2) + (p.estimate_m[1] - p.truth_m[1]).powi(2)
+        })
+        .collect();
+    (!errs.is_empty()).then(|| (errs.iter().sum::<f64>() / errs.len() as f64).sqrt())
+}
+
+/// `scenario` with every BTS surveyed, when some are not.
+pub fn surveyed_twin(scenario: &Scenario) -> Option<Scenario> {
+    use crate::scenario::bts::{KnowledgeName, PositionKnowledge};
+    let surveyed = PositionKnowledge::Named(KnowledgeName::Surveyed);
+    if scenario.bts.iter().all(|b| b.position_prior == surveyed) {
+        return None;
+    }
+    let mut twin = scenario.clone();
+    for b in &mut twin.bts {
+        b.position_prior = surveyed;
+    }
+    Some(twin)
+}
+
+/// [`run`], and when some BTS are unsurveyed the same scenario again with every BTS
+/// surveyed, whose navigator WNLS RMSEs go into [`RunReport::surveyed_wnls_rmse_2d_m`].
+pub fn run_compared(
+    scenario: &Scenario,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<RunReport, SimError> {
+    let mut report = run(scenario, progress)?;
+    if let Some(twin) = surveyed_twin(scenario) {
+        let reference = run(&twin, progress)?;
+        report.map_complete_s = map_complete_s(&report);
+        if let Some(from_s) = report.map_complete_s {
+            for nav in &report.navigators {
+                if let (Some(a), Some(b)) = (
+                    wnls_rmse_from(&report, &nav.vehicle, from_s),
+                    wnls_rmse_from(&reference, &nav.vehicle, from_s),
+                ) {
+                    report
+                        .wnls_rmse_after_map_complete_m
+                        .insert(nav.vehicle.clone(), [a, b]);
+                }
+            }
+        }
+        for nav in reference.navigators {
+            if let Some(m) = nav.methods.iter().find(|m| m.method == "wnls") {
+                report
+                    .surveyed_wnls_rmse_2d_m
+                    .insert(nav.vehicle.clone(), m.rmse_2d_m);
+            }
+        }
+    }
+    Ok(report)
+}
+
+/// Horizontal NEES of `estimate` against `truth`.
+pub fn mapped_nees_2d(estimate: &BtsPositionEstimate, truth: &Vector3<f64>) -> Option<f64> {
+    let e = estimate.position_m - truth;
+    nees_2d(&[e.x, e.y], &estimate.position_covariance)
+}
+
+/// Semi-major axis of the 95 % horizontal ellipse of `cov` (m).
+pub fn ellipse_95_major_m(cov: &DMatrix<f64>) -> f64 {
+    let h = cov.view((0, 0), (2, 2)).into_owned();
+    (CHI2_2DOF_95 * h.symmetric_eigenvalues().max().max(0.0)).sqrt()
+}
+
+fn track_mapping(t_s: f64, map: &BtsMap<TxId>, scores: &mut BTreeMap<TxId, BtsScore>) {
+    for (tx, score) in scores.iter_mut() {
+        let Some(entry) = map.entry(tx).filter(|e| !e.surveyed) else {
+            continue;
+        };
+        let truth = to_vector3(&score.info.position_m);
+        let m = entry.mapped.as_ref();
+        score.track.push(MappingPoint {
+            t_s,
+            error_2d_m: m.map(|m| (m.position_m - truth).xy().norm()),
+            ellipse_95_major_m: m.map(|m| ellipse_95_major_m(&m.position_covariance)),
+        });
+    }
 }
 
 fn mean((sum, n): (f64, usize)) -> Option<f64> {
@@ -203,8 +359,21 @@ fn mean((sum, n): (f64, usize)) -> Option<f64> {
 
 fn bts_report(b: BtsScore) -> BtsReport {
     let truth = to_vector3(&b.info.position_m);
-    let mapped = b.mapper.as_ref().and_then(|m| m.estimate().ok());
+    let (mapped, prior) = match b.info.prior {
+        SitePrior::Surveyed => (
+            b.mapper.as_ref().and_then(|m| m.estimate().ok()),
+            "surveyed",
+        ),
+        SitePrior::None => (b.final_estimate, "none"),
+        SitePrior::Coarse { .. } => (b.final_estimate, "database"),
+    };
     BtsReport {
+        prior: prior.to_owned(),
+        inside_95_ellipse: mapped
+            .as_ref()
+            .and_then(|e| mapped_nees_2d(e, &truth))
+            .map(|n| n <= CHI2_2DOF_95),
+        mapping_track: b.track,
         tx: b.info.tx.to_string(),
         system: b.info.system.to_string(),
         position_m: b.info.position_m,
@@ -237,7 +406,7 @@ fn map_epoch(epoch: &Epoch, map: &mut BtsMap<TxId>, scores: &mut BTreeMap<TxId, 
                 // (non-finite) is simply not mapped.
                 let mut floored = obs;
                 floored.noise_variance_m2 += map.config().pseudorange_sigma_floor_m.powi(2);
-                let _ = m.add(epoch.time, floored);
+                let _ = m.add_from(&v.vehicle, epoch.time, floored);
             }
             if matches!(
                 map.observe(&pr.tx, epoch.time, &v.vehicle, obs),

@@ -21,6 +21,18 @@ pub struct RunReport {
     pub navigators: Vec<NavigatorReport>,
     /// One entry per transmitter (BTS sector).
     pub bts: Vec<BtsReport>,
+    /// When some BTS were unsurveyed: each navigator's WNLS horizontal RMSE (m) in the same
+    /// run with every BTS surveyed instead, by vehicle (the reference of mapped towers).
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub surveyed_wnls_rmse_2d_m: std::collections::BTreeMap<String, f64>,
+    /// When some BTS were unsurveyed: the first time (s) every one of them had a mapped
+    /// position, if that happened.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub map_complete_s: Option<f64>,
+    /// Each navigator's WNLS horizontal RMSE (m) from `map_complete_s` on: `[this run, the
+    /// run with surveyed BTS]` over the same epochs.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub wnls_rmse_after_map_complete_m: std::collections::BTreeMap<String, [f64; 2]>,
 }
 
 /// A navigator's results.
@@ -87,6 +99,28 @@ pub struct BtsReport {
     pub mapped_position_error_m: Option<f64>,
     /// The mapper's own horizontal standard deviation of that position, `sqrt(tr P)` (m).
     pub mapped_position_sigma_m: Option<f64>,
+    /// What the fleet knew of the position: `"surveyed"`, `"database"` or `"none"`. For a
+    /// surveyed BTS the mapped fields above are a side experiment (the same observations fed
+    /// to a position mapping nobody uses); otherwise they are the map's own estimate.
+    #[serde(default)]
+    pub prior: String,
+    /// Whether the truth lies inside the final mapped position's 95 % horizontal ellipse.
+    #[serde(default)]
+    pub inside_95_ellipse: Option<bool>,
+    /// The map's position estimate of an unsurveyed BTS against time.
+    #[serde(default)]
+    pub mapping_track: Vec<MappingPoint>,
+}
+
+/// The mapped position of an unsurveyed BTS at one time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct MappingPoint {
+    /// Time since the scenario start (s).
+    pub t_s: f64,
+    /// Horizontal error of the estimate (m); `None` while only the prior is known.
+    pub error_2d_m: Option<f64>,
+    /// Semi-major axis of its 95 % horizontal ellipse (m).
+    pub ellipse_95_major_m: Option<f64>,
 }
 
 impl MethodReport {

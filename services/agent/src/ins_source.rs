@@ -97,6 +97,7 @@ pub fn ins_almanac(scenario: &ResolvedIns) -> anyhow::Result<Vec<BtsSurvey>> {
                 position_sigma_m: t.prior_position_sigma_m,
                 clock_h0: clock.h0,
                 clock_h_minus2: clock.h_minus2,
+                kind: cellnav_proto::messages::SurveyKind::Survey,
             })
         })
         .collect()

@@ -24,7 +24,7 @@ use anyhow::{Context, bail};
 use cellnav_geo::EnuFrame;
 use cellnav_proto::SCHEMA_VERSION;
 use cellnav_proto::ids::{Role, System, TransmitterId};
-use cellnav_proto::messages::{BtsSurvey, PseudorangeMeasurement};
+use cellnav_proto::messages::{BtsSurvey, PseudorangeMeasurement, SurveyKind};
 use cellnav_sim::measurement::to_vector3;
 use cellnav_sim::offline::estimator_clock_model;
 use cellnav_sim::scenario::TrajectorySpec;
@@ -296,16 +296,28 @@ pub fn almanac(scenario: &Scenario) -> anyhow::Result<Vec<BtsSurvey>> {
                 scenario,
                 per_site.get(t.tx.site.as_str()).copied().unwrap_or(1),
             );
-            let ecef = frame.enu_to_ecef(&to_vector3(&t.position_m));
-            Ok(BtsSurvey {
+            // The fleet's knowledge of the site (`position_prior`): a survey, a coarse
+            // database entry (the mapper's prior), or nothing (left out: the mapper maps it).
+            let (position_m, sigma_m, kind) = match t.prior {
+                cellnav_sim::SitePrior::Surveyed => (t.position_m, 0.5, SurveyKind::Survey),
+                cellnav_sim::SitePrior::Coarse {
+                    position_m,
+                    sigma_m,
+                } => (position_m, sigma_m, SurveyKind::Database),
+                cellnav_sim::SitePrior::None => return Ok(None),
+            };
+            let ecef = frame.enu_to_ecef(&to_vector3(&position_m));
+            Ok(Some(BtsSurvey {
                 schema_version: SCHEMA_VERSION,
                 tx,
                 position_ecef_m: [ecef.x, ecef.y, ecef.z],
-                position_sigma_m: 0.5,
+                position_sigma_m: sigma_m,
                 clock_h0: clock.h0,
                 clock_h_minus2: clock.h_minus2,
-            })
+                kind,
+            }))
         })
+        .filter_map(Result::transpose)
         .collect()
 }
 

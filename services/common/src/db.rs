@@ -28,18 +28,32 @@ pub const PING_TIMEOUT: Duration = Duration::from_secs(2);
 pub type EmbeddedMigration = (i64, &'static str, &'static str);
 
 /// The SQLite migrations (`migrations/sqlite/`).
-pub const SQLITE_MIGRATIONS: &[EmbeddedMigration] = &[(
-    1,
-    "bts and clock_history",
-    include_str!("../../../migrations/sqlite/0001_bts_and_clock_history.sql"),
-)];
+pub const SQLITE_MIGRATIONS: &[EmbeddedMigration] = &[
+    (
+        1,
+        "bts and clock_history",
+        include_str!("../../../migrations/sqlite/0001_bts_and_clock_history.sql"),
+    ),
+    (
+        2,
+        "bts_mapping and position_history",
+        include_str!("../../../migrations/sqlite/0002_bts_mapping_and_position_history.sql"),
+    ),
+];
 
 /// The PostgreSQL migrations (`migrations/postgres/`).
-pub const POSTGRES_MIGRATIONS: &[EmbeddedMigration] = &[(
-    1,
-    "bts and clock_history",
-    include_str!("../../../migrations/postgres/0001_bts_and_clock_history.sql"),
-)];
+pub const POSTGRES_MIGRATIONS: &[EmbeddedMigration] = &[
+    (
+        1,
+        "bts and clock_history",
+        include_str!("../../../migrations/postgres/0001_bts_and_clock_history.sql"),
+    ),
+    (
+        2,
+        "bts_mapping and position_history",
+        include_str!("../../../migrations/postgres/0002_bts_mapping_and_position_history.sql"),
+    ),
+];
 
 /// The SQL dialect behind a URL.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

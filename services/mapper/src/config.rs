@@ -42,6 +42,14 @@ pub struct Config {
     pub fleet_config: FleetConfig,
     /// Queued database rows are written every this many ms, in one transaction (default 200).
     pub flush_interval_ms: u64,
+    /// A BTS whose position is being mapped has its mapping state (the buffered window)
+    /// queued for the database at most every this many ms of GPS time while it is still
+    /// unobservable, and at every update once its estimate is recursive (the state is then
+    /// small). Default 2000: a killed mapper loses at most 2 s of one BTS's acquisition window.
+    pub mapping_checkpoint_interval_ms: u64,
+    /// One position-history row per mapped BTS at most every this many ms of GPS time, and at
+    /// every change of its source (prior only to mapped). Default 10000.
+    pub position_history_interval_ms: u64,
     /// A BTS state is published on Zenoh at most once per this many ms (default 100); the
     /// latest state of a faster-updating BTS goes out when the interval has elapsed.
     pub publish_min_interval_ms: u64,
@@ -79,6 +87,8 @@ impl Default for Config {
             allowed_agents: None,
             fleet_config: FleetConfig::default(),
             flush_interval_ms: 200,
+            mapping_checkpoint_interval_ms: 2000,
+            position_history_interval_ms: 10_000,
             publish_min_interval_ms: 100,
             unknown_bts_height_m: 30.0,
             unknown_bts_clock: ClockPreset::OcxoTable2Row2.model(),
@@ -130,6 +140,9 @@ impl Config {
                 "unknown_bts_height_m = {}: must be finite",
                 self.unknown_bts_height_m
             );
+        }
+        if self.position_history_interval_ms == 0 {
+            anyhow::bail!("position_history_interval_ms must be > 0");
         }
         if self.flush_interval_ms == 0 {
             anyhow::bail!("flush_interval_ms must be > 0");

@@ -12,12 +12,14 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 
 use cellnav_estimation::ClockModel;
+use cellnav_estimation::bts_mapping::{BtsPositionMapper, PositionPrior};
 use cellnav_estimation::fleet::{BtsMap, ObserveOutcome};
 use cellnav_geo::EnuFrame;
 use cellnav_proto::ids::{Role, TransmitterId};
 use cellnav_proto::keys;
 use cellnav_proto::messages::{
-    AgentAnnouncement, BtsState, BtsSurvey, GnssFix, PseudorangeEpoch, Validate,
+    AgentAnnouncement, BtsState, BtsSurvey, GnssFix, PositionSource, PseudorangeEpoch, SurveyKind,
+    Validate,
 };
 use cellnav_proto::{ProtoError, SCHEMA_VERSION};
 use cellnav_service_common::metrics::Metrics;
@@ -26,21 +28,14 @@ use serde::de::DeserializeOwned;
 
 use crate::config::Config;
 use crate::names::{EPOCHS, MESSAGES, REJECTED};
-use crate::states::{BtsRecord, ecef_cov_to_enu, restore_into};
-use crate::store::HistoryRow;
+use crate::states::{ecef_cov_to_enu, restore_into};
 use crate::vehicles::{EnuFix, SeqCheck, Vehicle};
 
 /// Most BTS in the map: a flood of invented transmitter ids is refused beyond it.
 pub const MAX_BTS: usize = 50_000;
 
-/// One BTS whose state changed.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Update {
-    /// The new state.
-    pub record: BtsRecord,
-    /// The clock-history row of this update.
-    pub history: HistoryRow,
-}
+/// One BTS whose state changed, with the rows it queues.
+pub type Update = crate::store::QueuedRows;
 
 /// The ingest state.
 #[derive(Debug)]
@@ -58,6 +53,19 @@ pub struct Ingest {
     tolerance_ns: i64,
     unknown_height_m: f64,
     unknown_clock: ClockModel,
+    /// Per BTS being mapped: GPS time of the last stored mapping state and last
+    /// position-history row, and the source of that row.
+    mapping_checkpoint: BTreeMap<String, Checkpoint>,
+    mapping_checkpoint_ns: i64,
+    position_history_ns: i64,
+}
+
+/// When a BTS's mapping state and position history were last queued.
+#[derive(Debug, Clone, Copy)]
+struct Checkpoint {
+    mapping_ns: i64,
+    position_ns: i64,
+    source: PositionSource,
 }
 
 fn reject(m: &Metrics, reason: &'static str, key: &str, detail: &dyn std::fmt::Display) {
@@ -118,6 +126,9 @@ impl Ingest {
             tolerance_ns: config.gnss_match_tolerance_ns,
             unknown_height_m: config.unknown_bts_height_m,
             unknown_clock: config.unknown_bts_clock,
+            mapping_checkpoint: BTreeMap::new(),
+            mapping_checkpoint_ns: config.mapping_checkpoint_interval_ms as i64 * 1_000_000,
+            position_history_ns: config.position_history_interval_ms as i64 * 1_000_000,
         }
     }
 
@@ -131,9 +142,12 @@ impl Ingest {
         &self.map
     }
 
-    /// Restores a stored state; `false` (and nothing restored) if it is not this fleet's or
-    /// not a valid state.
-    pub fn restore(&mut self, state: &BtsState) -> bool {
+    /// Restores a stored state, with its position mapping's stored state (JSON) for a BTS
+    /// that is not surveyed; `false` (and nothing restored) if it is not this fleet's or not
+    /// a valid state. A mapped BTS whose mapping state is missing or does not decode goes on
+    /// from its stored position and covariance as a prior (with a warning): the estimate is
+    /// kept, the window's detail is not.
+    pub fn restore(&mut self, state: &BtsState, mapping_json: Option<&str>) -> bool {
         if state.fleet != self.fleet
             || state.schema_version != SCHEMA_VERSION
             || state.validate().is_err()
@@ -141,10 +155,54 @@ impl Ingest {
             return false;
         }
         let key = state.tx.key();
-        restore_into(&mut self.map, key.clone(), state, &self.frame);
         self.ids.insert(key.clone(), state.tx.clone());
-        self.position_cov.insert(key, state.position_cov_m2);
+        let clock = ClockModel {
+            h0: state.clock_h0,
+            h_minus2: state.clock_h_minus2,
+        };
+        if state.position_source == PositionSource::Surveyed {
+            restore_into(&mut self.map, key.clone(), state, &self.frame);
+            self.position_cov.insert(key, state.position_cov_m2);
+            return true;
+        }
+        let mapper = mapping_json.and_then(|j| {
+            serde_json::from_str::<BtsPositionMapper>(j)
+                .map_err(|e| tracing::warn!(bts = %key, error = %e, "stored position mapping does not decode"))
+                .ok()
+        });
+        match mapper {
+            Some(m) => self.map.restore_mapping(
+                key.clone(),
+                clock,
+                m,
+                state.updates,
+                state.mappers.clone(),
+            ),
+            None => {
+                tracing::warn!(bts = %key, "no stored position mapping: restarting it from the stored position as a prior");
+                let position_m = self
+                    .frame
+                    .ecef_to_enu(&Vector3::from(state.position_ecef_m));
+                let c = ecef_cov_to_enu(&self.frame, &state.position_cov_m2);
+                let sigma_m = c[(0, 0)].max(c[(1, 1)]).max(1.0).sqrt();
+                let prior = PositionPrior::Coarse {
+                    position_m,
+                    sigma_m,
+                };
+                self.map
+                    .insert_with_prior(key.clone(), position_m.z, clock, prior);
+            }
+        }
+        self.mapping_checkpoint.remove(&key);
         true
+    }
+
+    /// The position mapping of `key` as JSON, when the BTS is mapped here.
+    pub fn mapping_json(&self, key: &str) -> Option<String> {
+        let m = self.map.position_mapper(&key.to_string())?;
+        serde_json::to_string(m)
+            .map_err(|e| tracing::warn!(bts = %key, error = %e, "encoding a position mapping"))
+            .ok()
     }
 
     /// Adds a surveyed BTS unless the map already has it (restored from the database);
@@ -159,8 +217,18 @@ impl Ingest {
             h0: s.clock_h0,
             h_minus2: s.clock_h_minus2,
         };
-        self.map.insert_surveyed(key.clone(), position_m, clock);
         self.ids.insert(key.clone(), s.tx.clone());
+        if s.kind == SurveyKind::Database {
+            // A coarse database entry: the prior of the BTS's position mapping, at the
+            // entry's height (a database without heights gives the terrain plus a mast).
+            let prior = PositionPrior::Coarse {
+                position_m,
+                sigma_m: s.position_sigma_m.max(1.0),
+            };
+            self.map.insert_with_prior(key, position_m.z, clock, prior);
+            return true;
+        }
+        self.map.insert_surveyed(key.clone(), position_m, clock);
         let v = s.position_sigma_m * s.position_sigma_m;
         self.position_cov
             .insert(key, [[v, 0.0, 0.0], [0.0, v, 0.0], [0.0, 0.0, v]]);

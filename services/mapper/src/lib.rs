@@ -109,8 +109,8 @@ impl Shared {
             let mut dirty = self.lock_dirty();
             for u in updates {
                 let key = u.history.bts.clone();
-                rows.push((u.record.clone(), u.history));
-                states.insert(key.clone(), u.record);
+                states.insert(key.clone(), u.record.clone());
+                rows.push(u);
                 dirty.insert(key);
             }
             states.len()
@@ -128,10 +128,12 @@ async fn load(
     ingest: &mut Ingest,
 ) -> anyhow::Result<BTreeMap<String, BtsRecord>> {
     let stored: Vec<BtsState> = store::load_states(db, fleet).await?;
+    let mappings = store::load_mappings(db, fleet).await?;
     let mut records = BTreeMap::new();
     for s in stored {
-        if ingest.restore(&s) {
-            records.insert(s.tx.key(), BtsRecord::new(s));
+        let key = s.tx.key();
+        if ingest.restore(&s, mappings.get(&key).map(String::as_str)) {
+            records.insert(key, BtsRecord::new(s));
         }
     }
     Ok(records)

@@ -1,5 +1,6 @@
-//! The mapper's tables (`migrations/*/0001_bts_and_clock_history.sql`): loading the stored
-//! states at start, the batched writer, and the clock-history query.
+//! The mapper's tables (`migrations/*/0001_bts_and_clock_history.sql`,
+//! `0002_bts_mapping_and_position_history.sql`): loading the stored states and position
+//! mappings at start, the batched writer, and the clock- and position-history queries.
 //!
 //! Writes are queued in an [`Outbox`] (the latest state per BTS, one history row per BTS and
 //! epoch) and written every `flush_interval_ms` in one transaction: an upsert of `bts`, and
@@ -38,10 +39,47 @@ pub struct HistoryRow {
     pub var_m2: f64,
 }
 
+/// One position-history row.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PositionRow {
+    /// BTS key.
+    pub bts: String,
+    /// Epoch (GPS ns).
+    pub time_ns: i64,
+    /// `surveyed`, `mapped` or `prior_only`.
+    pub source: String,
+    /// Position (ECEF m).
+    pub position_ecef_m: [f64; 3],
+    /// Its covariance (ECEF m^2).
+    pub position_cov_m2: [[f64; 3]; 3],
+    /// 95 % horizontal ellipse: semi-major, semi-minor (m), orientation (deg from north).
+    pub ellipse_95: Option<[f64; 3]>,
+    /// Mapper observations behind it.
+    pub observations: i64,
+    /// Mappers behind it.
+    pub mappers: i64,
+}
+
+/// What one BTS update queues: the state, its clock-history row, and for a BTS being
+/// mapped the position-mapping state (JSON) and, now and then, a position-history row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QueuedRows {
+    /// The state.
+    pub record: BtsRecord,
+    /// Its clock-history row.
+    pub history: HistoryRow,
+    /// The position mapping's whole state, JSON.
+    pub mapping_json: Option<String>,
+    /// A position-history row.
+    pub position: Option<PositionRow>,
+}
+
 #[derive(Debug, Default)]
 struct Pending {
     bts: BTreeMap<String, BtsRecord>,
     history: BTreeMap<(String, i64), HistoryRow>,
+    mapping: BTreeMap<String, (i64, String)>,
+    positions: BTreeMap<(String, i64), PositionRow>,
 }
 
 /// Rows waiting for the writer.
@@ -58,26 +96,42 @@ impl Outbox {
 
     /// Queues a state and its history row (a later state of the same BTS replaces it).
     pub fn push(&self, record: BtsRecord, history: HistoryRow) {
-        self.push_all([(record, history)]);
+        self.push_all([QueuedRows {
+            record,
+            history,
+            mapping_json: None,
+            position: None,
+        }]);
     }
 
-    /// Queues states and their history rows in order, under one lock.
-    pub fn push_all(&self, rows: impl IntoIterator<Item = (BtsRecord, HistoryRow)>) {
+    /// Queues rows in order, under one lock (a later state or mapping of the same BTS
+    /// replaces the queued one).
+    pub fn push_all(&self, rows: impl IntoIterator<Item = QueuedRows>) {
         let mut p = self.lock();
-        for (record, history) in rows {
-            p.bts.insert(history.bts.clone(), record);
-            p.history
-                .insert((history.bts.clone(), history.time_ns), history);
+        for r in rows {
+            let key = r.history.bts.clone();
+            if let Some(json) = r.mapping_json {
+                p.mapping
+                    .insert(key.clone(), (r.record.state.time_ns, json));
+            }
+            if let Some(pos) = r.position {
+                p.positions.insert((key.clone(), pos.time_ns), pos);
+            }
+            p.bts.insert(key.clone(), r.record);
+            p.history.insert((key, r.history.time_ns), r.history);
         }
         while p.history.len() > MAX_QUEUED_HISTORY {
             p.history.pop_first();
+        }
+        while p.positions.len() > MAX_QUEUED_HISTORY {
+            p.positions.pop_first();
         }
     }
 
     /// Whether nothing is queued.
     pub fn is_empty(&self) -> bool {
         let p = self.lock();
-        p.bts.is_empty() && p.history.is_empty()
+        p.bts.is_empty() && p.history.is_empty() && p.mapping.is_empty() && p.positions.is_empty()
     }
 
     fn take(&self) -> Pending {
@@ -93,8 +147,17 @@ impl Outbox {
         for (k, v) in old.history {
             p.history.entry(k).or_insert(v);
         }
+        for (k, v) in old.mapping {
+            p.mapping.entry(k).or_insert(v);
+        }
+        for (k, v) in old.positions {
+            p.positions.entry(k).or_insert(v);
+        }
         while p.history.len() > MAX_QUEUED_HISTORY {
             p.history.pop_first();
+        }
+        while p.positions.len() > MAX_QUEUED_HISTORY {
+            p.positions.pop_first();
         }
     }
 }
@@ -189,14 +252,117 @@ async fn write(db: &Db, fleet: &str, p: &Pending) -> anyhow::Result<()> {
             .await
             .context("inserting clock_history")?;
     }
+    for (key, (time_ns, json)) in &p.mapping {
+        sqlx::query(UPSERT_MAPPING)
+            .bind(fleet)
+            .bind(key)
+            .bind(json)
+            .bind(*time_ns)
+            .execute(&mut *tx)
+            .await
+            .context("upserting bts_mapping")?;
+    }
+    for r in p.positions.values() {
+        let cov = serde_json::to_string(&r.position_cov_m2).context("encoding a covariance")?;
+        let e = r.ellipse_95;
+        sqlx::query(INSERT_POSITION)
+            .bind(fleet)
+            .bind(&r.bts)
+            .bind(r.time_ns)
+            .bind(&r.source)
+            .bind(r.position_ecef_m[0])
+            .bind(r.position_ecef_m[1])
+            .bind(r.position_ecef_m[2])
+            .bind(cov)
+            .bind(e.map(|e| e[0]))
+            .bind(e.map(|e| e[1]))
+            .bind(e.map(|e| e[2]))
+            .bind(r.observations)
+            .bind(r.mappers)
+            .execute(&mut *tx)
+            .await
+            .context("inserting position_history")?;
+    }
     tx.commit().await.context("committing")?;
     Ok(())
+}
+
+const UPSERT_MAPPING: &str = "INSERT INTO bts_mapping (fleet, key, state_json, updated_ns) VALUES ($1, $2, $3, $4) \
+     ON CONFLICT (fleet, key) DO UPDATE SET state_json = excluded.state_json, updated_ns = excluded.updated_ns";
+
+const INSERT_POSITION: &str = "INSERT INTO position_history (fleet, bts, time_ns, source, ecef_x, ecef_y, ecef_z, cov_json, \
+     semi_major_m, semi_minor_m, orientation_deg, observations, mappers) \
+     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13) ON CONFLICT (fleet, bts, time_ns) DO NOTHING";
+
+/// Every stored position-mapping state of `fleet` (JSON), by BTS key.
+pub async fn load_mappings(db: &Db, fleet: &str) -> anyhow::Result<BTreeMap<String, String>> {
+    let rows = sqlx::query("SELECT key, state_json FROM bts_mapping WHERE fleet = $1 ORDER BY key")
+        .bind(fleet)
+        .fetch_all(db.pool())
+        .await
+        .context("loading the stored position mappings")?;
+    rows.iter()
+        .map(|r| Ok((r.try_get::<String, _>(0)?, r.try_get::<String, _>(1)?)))
+        .collect()
+}
+
+/// Position history of one BTS with `from_ns <= time_ns <= to_ns`, in time order, at most
+/// `limit` rows.
+pub async fn position_history(
+    db: &Db,
+    fleet: &str,
+    bts: &str,
+    from_ns: i64,
+    to_ns: i64,
+    limit: i64,
+) -> anyhow::Result<Vec<PositionRow>> {
+    let rows = sqlx::query(
+        "SELECT time_ns, source, ecef_x, ecef_y, ecef_z, cov_json, semi_major_m, semi_minor_m, \
+         orientation_deg, observations, mappers FROM position_history \
+         WHERE fleet = $1 AND bts = $2 AND time_ns >= $3 AND time_ns <= $4 ORDER BY time_ns LIMIT $5",
+    )
+    .bind(fleet)
+    .bind(bts)
+    .bind(from_ns)
+    .bind(to_ns)
+    .bind(limit)
+    .fetch_all(db.pool())
+    .await
+    .context("reading position_history")?;
+    rows.iter()
+        .map(|r| {
+            let cov: String = r.try_get(5)?;
+            let ellipse = match (
+                r.try_get::<Option<f64>, _>(6)?,
+                r.try_get::<Option<f64>, _>(7)?,
+                r.try_get::<Option<f64>, _>(8)?,
+            ) {
+                (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+                _ => None,
+            };
+            Ok(PositionRow {
+                bts: bts.to_string(),
+                time_ns: r.try_get(0)?,
+                source: r.try_get(1)?,
+                position_ecef_m: [r.try_get(2)?, r.try_get(3)?, r.try_get(4)?],
+                position_cov_m2: serde_json::from_str(&cov)
+                    .context("a stored position covariance")?,
+                ellipse_95: ellipse,
+                observations: r.try_get(9)?,
+                mappers: r.try_get(10)?,
+            })
+        })
+        .collect()
 }
 
 /// Writes everything queued in one transaction; on failure the rows stay queued.
 pub async fn flush(db: &Db, fleet: &str, outbox: &Outbox, m: &Metrics) -> anyhow::Result<()> {
     let pending = outbox.take();
-    if pending.bts.is_empty() && pending.history.is_empty() {
+    if pending.bts.is_empty()
+        && pending.history.is_empty()
+        && pending.mapping.is_empty()
+        && pending.positions.is_empty()
+    {
         return Ok(());
     }
     let start = Instant::now();
@@ -208,6 +374,16 @@ pub async fn flush(db: &Db, fleet: &str, outbox: &Outbox, m: &Metrics) -> anyhow
                 DB_ROWS,
                 &[("table", "clock_history")],
                 pending.history.len() as u64,
+            );
+            m.add(
+                DB_ROWS,
+                &[("table", "bts_mapping")],
+                pending.mapping.len() as u64,
+            );
+            m.add(
+                DB_ROWS,
+                &[("table", "position_history")],
+                pending.positions.len() as u64,
             );
             m.observe(FLUSH_SECONDS, &[], start.elapsed().as_secs_f64());
             Ok(())

@@ -61,9 +61,6 @@ pub struct Config {
     pub undeclared_rate_hz: f64,
     /// Most vehicles tracked; announcements of more are refused (default 10000).
     pub max_vehicles: usize,
-    /// A mapped (not surveyed) BTS position is used once its horizontal standard deviation
-    /// `sqrt(var_e + var_n)` is at most this (m; default 50).
-    pub max_mapped_position_sigma_m: f64,
     /// A GNSS fix aids the epoch whose time is within this of the fix's (ns; default 1 ms).
     pub gnss_match_tolerance_ns: i64,
     /// Timeout of one query for the current BTS states (ms; default 3000); it is repeated
@@ -96,7 +93,6 @@ impl Default for Config {
             rate_clock: RateClock::Data,
             undeclared_rate_hz: 10.0,
             max_vehicles: 10_000,
-            max_mapped_position_sigma_m: 50.0,
             gnss_match_tolerance_ns: 1_000_000,
             bts_query_timeout_ms: 3000,
             bts_query_retry_ms: 1000,
@@ -132,10 +128,6 @@ impl Config {
         };
         positive("rate_limit_factor", self.rate_limit_factor)?;
         positive("undeclared_rate_hz", self.undeclared_rate_hz)?;
-        positive(
-            "max_mapped_position_sigma_m",
-            self.max_mapped_position_sigma_m,
-        )?;
         if !self.default_height_m.is_finite() {
             anyhow::bail!(
                 "default_height_m = {}: must be finite",

@@ -9,6 +9,7 @@
 use std::sync::{Arc, Mutex};
 
 use cellnav_estimation::ClockModel;
+use cellnav_estimation::bts_mapping::BtsPositionEstimate;
 use cellnav_estimation::clock_filter::ClockEstimate;
 use cellnav_estimation::fleet::NavPseudorange;
 use cellnav_geo::{Geodetic, GpsTime, NANOS_PER_SECOND};
@@ -95,11 +96,6 @@ pub fn on_bts(shared: &Shared, key: &str, payload: &[u8]) -> Result<(), Rejectio
     let frame = &shared.frame;
     let position_m = frame.ecef_to_enu(&vec3(&s.position_ecef_m));
     let cov_enu = ecef_cov_to_enu(frame, &mat3(&s.position_cov_m2));
-    let sigma_h_m = (cov_enu[(0, 0)] + cov_enu[(1, 1)]).max(0.0).sqrt();
-    // The navigator does not map positions itself: a mapped position is used as given once
-    // it is precise enough, otherwise the BTS waits (its pseudoranges are not used).
-    let usable = s.position_source == PositionSource::Surveyed
-        || sigma_h_m <= shared.config.max_mapped_position_sigma_m;
     let estimate = ClockEstimate {
         time: GpsTime(s.time_ns),
         clock_bias_m: s.clock_bias_m,
@@ -118,15 +114,53 @@ pub fn on_bts(shared: &Shared, key: &str, payload: &[u8]) -> Result<(), Rejectio
             format!("{tx_key} state at {} ns is older than {t} ns", s.time_ns),
         ));
     }
-    m.map.restore(
-        tx_key.clone(),
-        position_m,
-        usable,
-        clock,
-        Some(estimate),
-        s.updates,
-        s.mappers,
-    );
+    // The navigator does not map positions itself; every position comes with its
+    // covariance, which the WNLS and the EKF carry into each range's variance (`Sigma = C + R
+    // + J P_bts J'`). A prior-only BTS has no clock estimate: it is not usable and not kept.
+    match s.position_source {
+        PositionSource::Surveyed => {
+            m.map.restore(
+                tx_key.clone(),
+                position_m,
+                true,
+                clock,
+                Some(estimate),
+                s.updates,
+                s.mappers,
+            );
+            m.map.set_survey_covariance(&tx_key, cov_enu);
+        }
+        PositionSource::Mapped => {
+            let r = frame.rotation();
+            let cross_ecef = nalgebra::Matrix3x2::from_fn(|i, j| s.position_clock_cov_m2[i][j]);
+            let cross = r * cross_ecef;
+            // The mapping is 2-D at a known height: east and north with the clock.
+            let mut joint = nalgebra::DMatrix::zeros(4, 4);
+            for i in 0..2 {
+                for j in 0..2 {
+                    joint[(i, j)] = cov_enu[(i, j)];
+                    joint[(2 + i, 2 + j)] = estimate.covariance[(i, j)];
+                    joint[(i, 2 + j)] = cross[(i, j)];
+                    joint[(2 + j, i)] = cross[(i, j)];
+                }
+            }
+            let mapped = BtsPositionEstimate {
+                time: estimate.time,
+                position_m,
+                position_covariance: joint.view((0, 0), (2, 2)).into_owned(),
+                clock_bias_m: estimate.clock_bias_m,
+                clock_drift_mps: estimate.clock_drift_mps,
+                clock_bias_variance_m2: estimate.covariance[(0, 0)],
+                covariance: joint,
+                observations: usize::try_from(s.mapping_observations).unwrap_or(usize::MAX),
+                rejected: 0,
+            };
+            m.map.insert_mapped(tx_key.clone(), mapped, clock);
+        }
+        PositionSource::PriorOnly => {
+            m.map.remove(&tx_key);
+        }
+    }
     m.times.insert(tx_key, s.time_ns);
     let n = m.map.len();
     drop(m);

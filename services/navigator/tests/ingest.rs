@@ -3,6 +3,7 @@
 
 mod common;
 
+use cellnav_geo::GpsTime;
 use cellnav_navigator::ingest::{self, enu_height};
 use cellnav_navigator::{Config, RateClock, Shared};
 use cellnav_proto::ids::Role;
@@ -51,8 +52,10 @@ fn epoch(
         .map_err(|r| r.reason)
 }
 
+/// A mapped position is used with its covariance whatever its size (no "precise enough"
+/// rule): its ranges are weighted by `u' P u`; a prior-only BTS (no clock estimate) is not.
 #[test]
-fn a_mapped_position_is_used_once_precise_enough() {
+fn mapped_positions_carry_their_covariance_and_prior_only_ones_are_not_used() {
     let run = lte_uav(2);
     let s = shared(&run, |_| {});
     let mut st = run.bts_states(0).remove(0);
@@ -61,17 +64,22 @@ fn a_mapped_position_is_used_once_precise_enough() {
     st.position_cov_m2 = [[1e4, 0.0, 0.0], [0.0, 1e4, 0.0], [0.0, 0.0, 1e4]];
     let zkey = keys::bts(FLEET, &key).expect("key");
     ingest::on_bts(&s, &zkey, &encode(&st).expect("encodable")).expect("applied");
-    let usable = |s: &Shared| s.map_read().map.entry(&key).map(|e| e.position_known());
-    // sigma_h = sqrt(2e4) = 141 m > 50 m: in the map, not used.
-    assert_eq!(usable(&s), Some(false));
-    st.time_ns += 1;
-    st.position_cov_m2 = [[100.0, 0.0, 0.0], [0.0, 100.0, 0.0], [0.0, 0.0, 100.0]];
-    ingest::on_bts(&s, &zkey, &encode(&st).expect("encodable")).expect("applied");
-    assert_eq!(usable(&s), Some(true));
+    let entry = |s: &Shared| s.map_read().map.entry(&key).cloned();
+    let e = entry(&s).expect("in the map");
+    assert!(e.position_known());
+    // The covariance reaches the navigator's error model: 1e4 m^2 per horizontal axis
+    // (rotated from ECEF, so the trace of the horizontal block is about 2e4 m^2 whatever the
+    // frame's orientation, as ECEF x, y and z carry 1e4 each).
+    let (p, _) = e.position_uncertainty_at(GpsTime(st.time_ns));
+    assert!((p[(0, 0)] + p[(1, 1)] - 2e4).abs() < 1.0, "{p}");
     // The ENU position is the truth the ECEF position came from.
-    let p = s.map_read().map.entry(&key).expect("entry").position_m;
     let truth = run.transmitters[0].position_m;
-    assert!((p - nalgebra::Vector3::from(truth)).norm() < 1e-6);
+    assert!((e.position_m - nalgebra::Vector3::from(truth)).norm() < 1e-6);
+    // Prior only: dropped from the map.
+    st.time_ns += 1;
+    st.position_source = PositionSource::PriorOnly;
+    ingest::on_bts(&s, &zkey, &encode(&st).expect("encodable")).expect("applied");
+    assert!(entry(&s).is_none());
 }
 
 #[test]

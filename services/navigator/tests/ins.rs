@@ -110,6 +110,9 @@ fn ins_method_navigates_the_outage_and_falls_back_without_imu() {
             clock_h_minus2: t.clock.model().h_minus2,
             mappers: vec!["mapper".into()],
             updates: 1,
+            position_clock_cov_m2: [[0.0; 2]; 3],
+            ellipse_95: None,
+            mapping_observations: 0,
         };
         ingest::on_bts(
             &shared,

@@ -84,7 +84,8 @@ fn a_circling_mapper_maps_position_and_clock() {
         "clock {}",
         est.clock_bias_m
     );
-    assert_eq!(est.observations, 600);
+    // Every observation is either in the estimate or counted as an outlier.
+    assert_eq!(est.observations + est.rejected, 600);
 }
 
 #[test]
@@ -98,4 +99,125 @@ fn bad_observations_are_refused() {
     o.noise_variance_m2 = -1.0;
     assert!(m.add(GpsTime(0), o).is_err());
     assert!(m.estimate().is_err());
+}
+
+fn circling(k: i64) -> Vector3<f64> {
+    let a = k as f64 * 0.02;
+    Vector3::new(600.0 * a.cos(), 600.0 * a.sin(), 1.5)
+}
+
+/// A coarse prior 600 m off with an 800 m sigma (a database centroid) never becomes a
+/// published position by itself: one stationary mapper leaves the data unable to determine
+/// the BTS, whatever the prior says.
+#[test]
+fn a_coarse_prior_alone_is_never_published() {
+    let prior = PositionPrior::Coarse {
+        position_m: Vector3::from(BTS) + Vector3::new(600.0, 0.0, 0.0),
+        sigma_m: 800.0,
+    };
+    let mut m = BtsPositionMapper::new(config().with_prior(prior)).expect("valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    for k in 0..600 {
+        let o = observe(Vector3::new(0.0, 0.0, 1.5), k as f64, 1.0, &mut rng);
+        m.add(GpsTime(k * 1_000_000_000), o).expect("valid");
+    }
+    assert!(
+        matches!(m.estimate(), Err(EstimationError::Unobservable { .. })),
+        "{:?}",
+        m.estimate()
+    );
+    assert!(!m.initialised());
+}
+
+/// With the same coarse prior a circling mapper maps the BTS, and the position is the data's
+/// (the prior's 600 m offset is gone).
+#[test]
+fn a_coarse_prior_is_refined_by_moving_mappers() {
+    let prior = PositionPrior::Coarse {
+        position_m: Vector3::from(BTS) + Vector3::new(-450.0, 400.0, 0.0),
+        sigma_m: 800.0,
+    };
+    let mut m = BtsPositionMapper::new(config().with_prior(prior)).expect("valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for k in 0..600 {
+        let o = observe(circling(k), k as f64, 1.0, &mut rng);
+        m.add_from("car", GpsTime(k * 1_000_000_000), o)
+            .expect("valid");
+    }
+    let est = m.estimate().expect("observable");
+    let err = (est.position_m - Vector3::from(BTS)).norm();
+    let sigma = est.position_covariance.trace().sqrt();
+    assert!(
+        err < 3.0 && err < 3.0 * sigma,
+        "error {err} m, sigma {sigma} m"
+    );
+    // The joint covariance carries the position-clock correlation.
+    assert_eq!(est.covariance.nrows(), 4);
+    assert!(est.covariance[(0, 2)].abs() > 0.0);
+}
+
+/// Correlated observations count for less: the same 600 epochs give a larger covariance with
+/// `error_correlation_s = 20` than treated as independent, by about sqrt(20).
+#[test]
+fn correlated_observations_are_weighted_as_fewer() {
+    let run = |tau: f64| {
+        let mut c = config();
+        c.error_correlation_s = tau;
+        let mut m = BtsPositionMapper::new(c).expect("valid");
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        for k in 0..600 {
+            let o = observe(circling(k), k as f64, 1.0, &mut rng);
+            m.add_from("car", GpsTime(k * 1_000_000_000), o)
+                .expect("valid");
+        }
+        m.estimate()
+            .expect("observable")
+            .position_covariance
+            .trace()
+            .sqrt()
+    };
+    let (white, correlated) = (run(0.0), run(20.0));
+    let ratio = correlated / white;
+    assert!((3.0..6.5).contains(&ratio), "sigma ratio {ratio}");
+}
+
+/// The mapping's whole state serialises (the mapper service stores it): a copy restored
+/// mid-acquisition and one restored after initialisation continue as the original (to the
+/// last bits JSON's decimal floats may round).
+#[test]
+fn the_mapping_state_round_trips_through_json() {
+    let mut m = BtsPositionMapper::new(config()).expect("valid");
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let obs: Vec<MapperObservation> = (0..600)
+        .map(|k| observe(circling(k), k as f64, 1.0, &mut rng))
+        .collect();
+    let mut copies = Vec::new();
+    for (k, o) in obs.iter().enumerate() {
+        if k == 30 || k == 500 {
+            let json = serde_json::to_string(&m).expect("serialises");
+            copies.push((
+                k,
+                serde_json::from_str::<BtsPositionMapper>(&json).expect("parses"),
+            ));
+        }
+        m.add_from("car", GpsTime(k as i64 * 1_000_000_000), *o)
+            .expect("valid");
+    }
+    let want = m.estimate().expect("observable");
+    for (start, mut c) in copies {
+        for (k, o) in obs.iter().enumerate().skip(start) {
+            c.add_from("car", GpsTime(k as i64 * 1_000_000_000), *o)
+                .expect("valid");
+        }
+        let got = c.estimate().expect("observable");
+        assert_eq!(got.observations, want.observations, "restored at {start}");
+        assert!(
+            (got.position_m - want.position_m).norm() < 1e-6,
+            "restored at {start}"
+        );
+        assert!(
+            (&got.covariance - &want.covariance).norm() < 1e-9,
+            "restored at {start}"
+        );
+    }
 }

@@ -241,3 +241,19 @@ proptest! {
         }
     }
 }
+
+/// `Sigma_ii = C + R + u' P_s u + 2 u' c_s` by hand: transmitter at the origin, receiver on
+/// the east axis (u = east), P_s = diag(4, 9, 0), c_s = (1, 0, 0), C = 2, R = 1: 9.
+#[test]
+fn a_mapped_transmitter_adds_its_position_covariance_along_the_line_of_sight() {
+    let m = RangeMeasurement::new(Vector3::zeros(), 0.0, 2.0, 100.0, 1.0).with_tx_uncertainty(
+        nalgebra::Matrix3::from_diagonal(&Vector3::new(4.0, 9.0, 0.0)),
+        Vector3::new(1.0, 0.0, 0.0),
+    );
+    assert!((m.variance_at(&Vector3::new(100.0, 0.0, 0.0)) - 9.0).abs() < 1e-12);
+    // North of it the east variance does not count, the north one does.
+    assert!((m.variance_at(&Vector3::new(0.0, 100.0, 0.0)) - 12.0).abs() < 1e-12);
+    // A surveyed one is C + R.
+    let s = RangeMeasurement::new(Vector3::zeros(), 0.0, 2.0, 100.0, 1.0);
+    assert!((s.variance_at(&Vector3::new(100.0, 0.0, 0.0)) - 3.0).abs() < 1e-12);
+}

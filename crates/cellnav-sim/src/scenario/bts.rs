@@ -128,6 +128,51 @@ pub struct BtsConfig {
     /// omnidirectional sector with the site's `pn_offset` / `pci`.
     #[serde(default)]
     pub sectors: Vec<SectorConfig>,
+    /// What the fleet knows of the site position before mapping: `"surveyed"` (default, the
+    /// chapter's assumption of Section 4.1), `"none"`, or a coarse database entry
+    /// `{ offset_m, bearing_deg, sigma_m }`.
+    #[serde(default)]
+    pub position_prior: PositionKnowledge,
+}
+
+/// What the estimators are told of a site position.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum PositionKnowledge {
+    /// `"surveyed"` or `"none"`.
+    Named(KnowledgeName),
+    /// A coarse database entry (an OpenCellID / MLS centroid): `offset_m` from the true
+    /// position towards `bearing_deg` (clockwise from north), with the database's `range` as
+    /// `sigma_m` (per horizontal axis).
+    Database(DatabasePrior),
+}
+
+impl Default for PositionKnowledge {
+    fn default() -> Self {
+        Self::Named(KnowledgeName::Surveyed)
+    }
+}
+
+/// The named kinds of [`PositionKnowledge`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KnowledgeName {
+    /// Surveyed: the true position is known.
+    Surveyed,
+    /// Nothing is known: the mappers must find it.
+    None,
+}
+
+/// A coarse database position of a site.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DatabasePrior {
+    /// Distance of the database centroid from the true position (m), `>= 0`.
+    pub offset_m: f64,
+    /// Direction of that offset (deg clockwise from north), finite.
+    pub bearing_deg: f64,
+    /// The database's uncertainty (m per horizontal axis), `> 0`.
+    pub sigma_m: f64,
 }
 
 /// One sector antenna of a site.

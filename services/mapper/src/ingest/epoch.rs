@@ -3,6 +3,7 @@
 
 use std::collections::BTreeSet;
 
+use cellnav_estimation::bts_mapping::PositionPrior;
 use cellnav_estimation::fleet::ObserveOutcome;
 use cellnav_estimation::mapper::MapperObservation;
 use cellnav_geo::GpsTime;
@@ -11,8 +12,8 @@ use cellnav_service_common::metrics::Metrics;
 
 use super::{Ingest, MAX_BTS, Update, outcome_label, reject};
 use crate::names::{EPOCHS, OBSERVATIONS, UNKNOWN_BTS};
-use crate::states::{BtsRecord, state_of};
-use crate::store::HistoryRow;
+use crate::states::{BtsRecord, source_str, state_of};
+use crate::store::{HistoryRow, PositionRow};
 use crate::vehicles::EnuFix;
 
 impl Ingest {
@@ -97,6 +98,15 @@ impl Ingest {
                 ObserveOutcome::Updated | ObserveOutcome::Started | ObserveOutcome::Restarted => {
                     changed.push(key)
                 }
+                // A BTS with a database prior is listed (prior only) before it is mapped.
+                ObserveOutcome::MappingOnly
+                    if self
+                        .map
+                        .entry(&key)
+                        .is_some_and(|en| en.prior != PositionPrior::None) =>
+                {
+                    changed.push(key)
+                }
                 ObserveOutcome::Rejected(err) => {
                     tracing::debug!(bts = %key, error = %err, "observation rejected")
                 }
@@ -105,11 +115,11 @@ impl Ingest {
         }
         changed
             .into_iter()
-            .filter_map(|key| self.update_of(&key))
+            .filter_map(|key| self.update_of(&key, e.time_ns))
             .collect()
     }
 
-    fn update_of(&mut self, key: &str) -> Option<Update> {
+    pub(super) fn update_of(&mut self, key: &str, now_ns: i64) -> Option<Update> {
         let entry = self.map.entry(&key.to_string())?;
         let tx = self.ids.get(key)?;
         let state = state_of(
@@ -118,11 +128,8 @@ impl Ingest {
             entry,
             &self.frame,
             self.position_cov.get(key).copied(),
+            now_ns,
         )?;
-        if entry.mapped.is_some() {
-            self.position_cov
-                .insert(key.to_string(), state.position_cov_m2);
-        }
         let history = HistoryRow {
             bts: key.to_string(),
             time_ns: state.time_ns,
@@ -130,9 +137,57 @@ impl Ingest {
             clock_drift_mps: state.clock_drift_mps,
             var_m2: state.clock_cov[0][0],
         };
+        let (mut mapping_json, mut position) = (None, None);
+        if !entry.surveyed {
+            // A BTS being mapped: its mapping state is stored at every change of source and
+            // at most every mapping_checkpoint_interval_ms (the window can be large; once
+            // recursive it is small and goes every time), its position every
+            // position_history_interval_ms.
+            let initialised = entry.mapper.as_ref().is_some_and(|m| m.initialised());
+            let last = self.mapping_checkpoint.get(key).copied();
+            let changed = last.is_none_or(|c| c.source != state.position_source);
+            let now = state.time_ns;
+            let store_mapping = changed
+                || initialised
+                || last.is_none_or(|c| now - c.mapping_ns >= self.mapping_checkpoint_ns);
+            let store_position =
+                changed || last.is_none_or(|c| now - c.position_ns >= self.position_history_ns);
+            if store_mapping {
+                mapping_json = self.mapping_json(key);
+            }
+            if store_position {
+                position = Some(PositionRow {
+                    bts: key.to_string(),
+                    time_ns: now,
+                    source: source_str(state.position_source).to_string(),
+                    position_ecef_m: state.position_ecef_m,
+                    position_cov_m2: state.position_cov_m2,
+                    ellipse_95: state
+                        .ellipse_95
+                        .map(|e| [e.semi_major_m, e.semi_minor_m, e.orientation_deg]),
+                    observations: state.mapping_observations as i64,
+                    mappers: state.mappers.len() as i64,
+                });
+            }
+            let c = last.unwrap_or(super::Checkpoint {
+                mapping_ns: now,
+                position_ns: now,
+                source: state.position_source,
+            });
+            self.mapping_checkpoint.insert(
+                key.to_string(),
+                super::Checkpoint {
+                    mapping_ns: if store_mapping { now } else { c.mapping_ns },
+                    position_ns: if store_position { now } else { c.position_ns },
+                    source: state.position_source,
+                },
+            );
+        }
         Some(Update {
             record: BtsRecord::new(state),
             history,
+            mapping_json,
+            position,
         })
     }
 }

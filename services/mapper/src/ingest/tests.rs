@@ -25,6 +25,7 @@ fn setup(allowed: Option<Vec<String>>) -> (Ingest, EnuFrame, Metrics) {
         position_sigma_m: 1.0,
         clock_h0: 2.6e-22,
         clock_h_minus2: 4.0e-26,
+        kind: cellnav_proto::messages::SurveyKind::Survey,
     };
     assert!(ingest.add_survey(&survey));
     assert!(!ingest.add_survey(&survey), "already present");
@@ -237,4 +238,73 @@ fn a_flood_is_rate_limited_and_a_restart_resets_the_counter() {
     ing.on_gnss(&m, &k, &f);
     let (k, p) = pr(&epoch("m1", 1, 100 * SECOND, MAPPER, tx.clone()));
     assert_eq!(ing.on_pseudoranges(&m, &k, &p).len(), 1);
+}
+
+/// An unknown BTS heard by a circling mapper is mapped (position and clock jointly), its
+/// mapping state and position history are queued for the database, and an `Ingest`
+/// restored from the last state and mapping state goes on from the same estimate.
+#[test]
+fn an_unknown_bts_is_mapped_and_its_mapping_survives_a_restart() {
+    let (mut ing, frame, m) = setup(None);
+    let (k, a) = announce("m1", Role::Mapper, 10.0, 0);
+    ing.on_announcement(&m, &k, &a);
+    let tx = TransmitterId::cdma(882_750_000, 300);
+    let key = tx.key();
+    // A 1 km circle around a point 580 m from the BTS, at 12 m/s.
+    let circle = |t: i64| {
+        let a = t as f64 * 0.012;
+        [1000.0 + 1000.0 * a.cos(), 500.0 + 1000.0 * a.sin(), 2.0]
+    };
+    let mut updates = Vec::new();
+    for t in 1..=600 {
+        let (k, f) = fix(&frame, "m1", t * SECOND, circle(t));
+        ing.on_gnss(&m, &k, &f);
+        let (k, p) = pr(&epoch("m1", t as u64, t * SECOND, circle(t), tx.clone()));
+        updates.extend(ing.on_pseudoranges(&m, &k, &p));
+    }
+    let reason = ing
+        .map()
+        .position_mapper(&key)
+        .map(|m| m.reason().to_string());
+    let last = updates
+        .last()
+        .unwrap_or_else(|| panic!("no updates: {reason:?}"))
+        .clone();
+    let s = &last.record.state;
+    assert_eq!(s.position_source, PositionSource::Mapped);
+    let p = frame.ecef_to_enu(&Vector3::from(s.position_ecef_m));
+    assert!((p - Vector3::from(BTS_ENU)).xy().norm() < 5.0, "{p}");
+    assert!((s.clock_bias_m - CLOCK_M).abs() < 5.0, "{}", s.clock_bias_m);
+    assert!(s.ellipse_95.is_some() && s.mapping_observations > 100);
+    assert!(s.position_clock_cov_m2.concat().iter().any(|v| *v != 0.0));
+    // Position history every 10 s of GPS time at most, and at the switch to mapped.
+    let rows: Vec<_> = updates.iter().filter_map(|u| u.position.as_ref()).collect();
+    assert!(rows.len() >= 10 && rows.len() <= 62, "{} rows", rows.len());
+    assert!(rows.iter().any(|r| r.source == "mapped"));
+    let json = updates
+        .iter()
+        .rev()
+        .find_map(|u| u.mapping_json.clone())
+        .expect("a stored mapping state");
+    // Restart: a fresh ingest from the stored rows.
+    let (mut again, _, m2) = setup(None);
+    assert!(again.restore(s, Some(&json)));
+    let before = again
+        .map()
+        .entry(&key)
+        .and_then(|e| e.mapped.clone())
+        .expect("restored mapped");
+    assert!((before.position_m - p).norm() < 1e-6);
+    let (k, a) = announce("m1", Role::Mapper, 10.0, 0);
+    again.on_announcement(&m2, &k, &a);
+    let t = 601;
+    let (k, f) = fix(&frame, "m1", t * SECOND, circle(t));
+    again.on_gnss(&m2, &k, &f);
+    let (k, pe) = pr(&epoch("m1", 1, t * SECOND, circle(t), tx.clone()));
+    let u = again.on_pseudoranges(&m2, &k, &pe);
+    assert_eq!(u.len(), 1);
+    assert_eq!(
+        u[0].record.state.mapping_observations,
+        s.mapping_observations + 1
+    );
 }

@@ -91,6 +91,7 @@ pub fn sim_data(scenario: &cellnav_sim::Scenario, fleet: &str) -> SimData {
             position_sigma_m: 0.0,
             clock_h0: t.clock.h0,
             clock_h_minus2: t.clock.h_minus2,
+            kind: cellnav_proto::messages::SurveyKind::Survey,
         })
         .collect();
     let roles: HashMap<String, cellnav_sim::Role> =

@@ -316,6 +316,9 @@ impl SimRun {
                     clock_h_minus2: info.clock.h_minus2,
                     mappers: vec!["mapper".into()],
                     updates: k as u64 + 1,
+                    position_clock_cov_m2: [[0.0; 2]; 3],
+                    ellipse_95: None,
+                    mapping_observations: 0,
                 }
             })
             .collect()

@@ -22,9 +22,10 @@ use super::{check_id, clock_model};
 use crate::SimError;
 use crate::error::ErrCtx;
 use crate::link::RangingModel;
-use crate::measurement::{TransmitterInfo, TxId};
+use crate::measurement::{SitePrior, TransmitterInfo, TxId};
 use crate::scenario::bts::{
-    LTE_SUBCARRIER_SPACING_HZ, MAX_PCI, MAX_PN_OFFSET, lte_subcarriers_used,
+    KnowledgeName, LTE_SUBCARRIER_SPACING_HZ, MAX_PCI, MAX_PN_OFFSET, PositionKnowledge,
+    lte_subcarriers_used,
 };
 use crate::scenario::{BtsConfig, Scenario, System};
 use crate::trajectory::MAX_COORDINATE_M;
@@ -97,6 +98,7 @@ pub(crate) fn resolve_bts(
                 "a site with sectors gives pn_offset / pci in each sector, not at site level",
             ));
         }
+        let prior = site_prior(b, ctx, &path)?;
         for k in 0..n_sectors {
             let sector = b.sectors.get(k);
             let spath = if sector.is_some() {
@@ -153,6 +155,7 @@ pub(crate) fn resolve_bts(
                     beamwidth_deg,
                     lte_ports: (b.system == System::Lte)
                         .then(|| b.lte_ports.unwrap_or(DEFAULT_LTE_PORTS)),
+                    prior,
                 },
                 site: i,
                 ranging,
@@ -162,6 +165,27 @@ pub(crate) fn resolve_bts(
         clocks.push(clock);
     }
     Ok((clocks, txs))
+}
+
+/// The prior of a site position from its `position_prior`.
+fn site_prior(b: &BtsConfig, ctx: &ErrCtx<'_>, path: &str) -> Result<SitePrior, SimError> {
+    Ok(match b.position_prior {
+        PositionKnowledge::Named(KnowledgeName::Surveyed) => SitePrior::Surveyed,
+        PositionKnowledge::Named(KnowledgeName::None) => SitePrior::None,
+        PositionKnowledge::Database(d) => {
+            let f = format!("{path}.position_prior");
+            ctx.finite(&format!("{f}.offset_m"), d.offset_m)?;
+            ctx.in_range(&format!("{f}.offset_m"), d.offset_m, 0.0, 1e5)?;
+            ctx.finite(&format!("{f}.bearing_deg"), d.bearing_deg)?;
+            ctx.positive(&format!("{f}.sigma_m"), d.sigma_m)?;
+            let a = d.bearing_deg.to_radians();
+            let [e, n, u] = b.position_m;
+            SitePrior::Coarse {
+                position_m: [e + d.offset_m * a.sin(), n + d.offset_m * a.cos(), u],
+                sigma_m: d.sigma_m,
+            }
+        }
+    })
 }
 
 /// The system-specific fields of a site: its DLL model, ranging bandwidth and threshold.
