@@ -1,4 +1,6 @@
-//! The HTTP API, built with [`Api`] so every route is in `/openapi.json`. Current states come
+//! The HTTP API, built with [`Api`] so every route is in `/openapi.json`: current states
+//! (each says surveyed / mapped / prior_only, with its covariance and 95 % ellipse), the
+//! clock history and, for a BTS being mapped, its position history. Current states come
 //! from memory, the clock history from the database. Every error is the [`ApiError`]
 //! envelope; a bad parameter is a 400 that names it.
 
@@ -17,7 +19,7 @@ use cellnav_service_common::openapi::{Api, Param, RouteDoc};
 use serde_json::json;
 
 use crate::Shared;
-use crate::store::{self, HistoryRow};
+use crate::store::{self, HistoryRow, PositionRow};
 
 /// Largest page of `GET /v1/bts`.
 pub const MAX_LIMIT: usize = 1000;
@@ -70,6 +72,19 @@ pub fn api() -> Api<Arc<Shared>> {
                 ],
             ),
             get(clock_history),
+        )
+        .route(
+            RouteDoc::get(
+                "/v1/bts/{id}/position",
+                "Position history of one BTS being mapped (from the database): source (prior_only, mapped), ECEF position and covariance, 95 % horizontal ellipse, observations and mappers behind it.",
+                vec![
+                    Param::path("id", "Transmitter key."),
+                    Param::query("from", "integer", "Earliest epoch, GPS ns (inclusive)."),
+                    Param::query("to", "integer", "Latest epoch, GPS ns (inclusive)."),
+                    Param::query("limit", "integer", "Most rows, 1..=100000 (default 100000)."),
+                ],
+            ),
+            get(position_history),
         )
         .route(RouteDoc::get("/healthz", "Database reachable and Zenoh session open (200), else 503.", vec![]), get(healthz))
         .route(
@@ -233,22 +248,7 @@ async fn clock_history(
     RawQuery(raw): RawQuery,
 ) -> Result<Json<serde_json::Value>, ApiError> {
     let key = bts_key(&id)?;
-    let q = parse_query(raw.as_deref(), &["from", "to", "limit"])?;
-    let from: i64 = int_param(&q, "from")?.unwrap_or(i64::MIN);
-    let to: i64 = int_param(&q, "to")?.unwrap_or(i64::MAX);
-    if from > to {
-        return Err(ApiError::bad_parameter(
-            "from",
-            format!("from = {from} is after to = {to}"),
-        ));
-    }
-    let limit: i64 = int_param(&q, "limit")?.unwrap_or(MAX_CLOCK_ROWS);
-    if !(1..=MAX_CLOCK_ROWS).contains(&limit) {
-        return Err(ApiError::bad_parameter(
-            "limit",
-            format!("{limit}: expected 1..={MAX_CLOCK_ROWS}"),
-        ));
-    }
+    let (from, to, limit) = history_range(raw.as_deref())?;
     if shared.record(&key).is_none() {
         return Err(ApiError::not_found(format!("no BTS {key}")));
     }
@@ -267,6 +267,65 @@ async fn clock_history(
                 "clock_bias_m": r.clock_bias_m,
                 "clock_drift_mps": r.clock_drift_mps,
                 "var_m2": r.var_m2,
+            })
+        })
+        .collect();
+    Ok(Json(
+        json!({ "bts": key, "items": items, "truncated": rows.len() as i64 == limit }),
+    ))
+}
+
+/// `from`, `to` and `limit` of a history query.
+fn history_range(raw: Option<&str>) -> Result<(i64, i64, i64), ApiError> {
+    let q = parse_query(raw, &["from", "to", "limit"])?;
+    let from: i64 = int_param(&q, "from")?.unwrap_or(i64::MIN);
+    let to: i64 = int_param(&q, "to")?.unwrap_or(i64::MAX);
+    if from > to {
+        return Err(ApiError::bad_parameter(
+            "from",
+            format!("from = {from} is after to = {to}"),
+        ));
+    }
+    let limit: i64 = int_param(&q, "limit")?.unwrap_or(MAX_CLOCK_ROWS);
+    if !(1..=MAX_CLOCK_ROWS).contains(&limit) {
+        return Err(ApiError::bad_parameter(
+            "limit",
+            format!("{limit}: expected 1..={MAX_CLOCK_ROWS}"),
+        ));
+    }
+    Ok((from, to, limit))
+}
+
+async fn position_history(
+    State(shared): State<Arc<Shared>>,
+    Path(id): Path<String>,
+    RawQuery(raw): RawQuery,
+) -> Result<Json<serde_json::Value>, ApiError> {
+    let key = bts_key(&id)?;
+    let (from, to, limit) = history_range(raw.as_deref())?;
+    if shared.record(&key).is_none() {
+        return Err(ApiError::not_found(format!("no BTS {key}")));
+    }
+    let rows: Vec<PositionRow> =
+        store::position_history(&shared.db, &shared.fleet, &key, from, to, limit)
+            .await
+            .map_err(|e| {
+                tracing::warn!(error = %e, "position history query failed");
+                ApiError::unavailable(format!("database: {e}"))
+            })?;
+    let items: Vec<serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            json!({
+                "time_ns": r.time_ns,
+                "source": r.source,
+                "position_ecef_m": r.position_ecef_m,
+                "position_cov_m2": r.position_cov_m2,
+                "ellipse_95": r.ellipse_95.map(|e| json!({
+                    "semi_major_m": e[0], "semi_minor_m": e[1], "orientation_deg": e[2]
+                })),
+                "observations": r.observations,
+                "mappers": r.mappers,
             })
         })
         .collect();

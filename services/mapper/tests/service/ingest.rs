@@ -178,6 +178,7 @@ async fn simulated_mapper_gives_every_bts_clock_within_budget() {
         "/v1/bts",
         "/v1/bts/{id}",
         "/v1/bts/{id}/clock",
+        "/v1/bts/{id}/position",
         "/healthz",
         "/metrics",
         "/openapi.json",
