@@ -84,9 +84,19 @@ fn run_networked(args: &DemoArgs, scenario: &Scenario) -> Result<()> {
             a.vehicle, a.method, a.solutions, a.rmse_2d_m, a.max_2d_m
         ));
     }
+    let by_source: Vec<String> = report
+        .bts_by_source
+        .iter()
+        .map(|(source, n)| format!("{n} {}", source.replace('_', " ")))
+        .collect();
     text.push_str(&format!(
-        "\nBTS in the map: {}\nMapper:    {}/v1/bts  ({}/openapi.json)\nNavigator: {}/v1/vehicles  ({}/openapi.json)\n",
-        report.bts, report.mapper_url, report.mapper_url, report.navigator_url, report.navigator_url
+        "\nBTS in the map: {} ({})\nMapper:    {}/v1/bts  ({}/openapi.json)\nNavigator: {}/v1/vehicles  ({}/openapi.json)\n",
+        report.bts,
+        by_source.join(", "),
+        report.mapper_url,
+        report.mapper_url,
+        report.navigator_url,
+        report.navigator_url
     ));
     if !args.serve {
         text.push_str("(the services stopped with the run; add --serve to keep them up)\n");

@@ -62,6 +62,8 @@ pub struct NetReport {
     pub accuracy: Vec<NetAccuracy>,
     /// BTS the mapper serves.
     pub bts: usize,
+    /// Of them, by position source (`surveyed`, `mapped`, `prior_only`).
+    pub bts_by_source: std::collections::BTreeMap<String, usize>,
     /// Mapper REST base URL.
     pub mapper_url: String,
     /// Navigator REST base URL.
@@ -235,14 +237,20 @@ async fn run_async(scenario: &Scenario, opts: &NetOptions) -> Result<NetReport> 
         a.await.context("agent task")??;
     }
     let accuracy = score(navigator_addr, &frame, &truths).await?;
-    let bts = http_client::get(mapper_addr, "/v1/bts?limit=1000", Duration::from_secs(10))
+    let listed = http_client::get(mapper_addr, "/v1/bts?limit=1000", Duration::from_secs(10))
         .await?
-        .json()?["total"]
-        .as_u64()
-        .unwrap_or(0) as usize;
+        .json()?;
+    let bts = listed["total"].as_u64().unwrap_or(0) as usize;
+    let mut bts_by_source = std::collections::BTreeMap::new();
+    for item in listed["items"].as_array().into_iter().flatten() {
+        if let Some(source) = item["position_source"].as_str() {
+            *bts_by_source.entry(source.to_string()).or_insert(0) += 1;
+        }
+    }
     let report = NetReport {
         accuracy,
         bts,
+        bts_by_source,
         mapper_url: format!("http://{mapper_addr}"),
         navigator_url: format!("http://{navigator_addr}"),
     };

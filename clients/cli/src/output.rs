@@ -236,6 +236,11 @@ pub fn text_summary(report: &RunReport, files: &WrittenFiles) -> String {
     } else {
         out.push_str(&bts_table(&report.bts).render());
     }
+    for b in report.bts.iter() {
+        if let Some(why) = &b.unmapped_reason {
+            let _ = writeln!(out, "{} not mapped: {why}", b.tx);
+        }
+    }
     if let Some(t) = mapping_table(&report.bts) {
         out.push_str(
             "\nMapped position error (m, 2-D) against time; - while only the prior is known\n",

@@ -44,6 +44,7 @@ pub fn sample_report() -> RunReport {
                 prior: "surveyed".into(),
                 inside_95_ellipse: Some(true),
                 mapping_track: Vec::new(),
+                unmapped_reason: None,
             },
             BtsReport {
                 tx: "s2/1".into(),
@@ -61,6 +62,7 @@ pub fn sample_report() -> RunReport {
                     error_2d_m: None,
                     ellipse_95_major_m: None,
                 }],
+                unmapped_reason: Some("no observations yet".into()),
             },
         ],
         surveyed_wnls_rmse_2d_m: Default::default(),

@@ -76,7 +76,10 @@ fn networked_demo_matches_the_offline_pipeline() {
     ]);
     assert!(net.status.success(), "{}", stderr(&net));
     let net: serde_json::Value = serde_json::from_slice(&net.stdout).expect("JSON");
-    assert_eq!(net["bts"], 18, "{net}");
+    // 18 surveyed sectors and the two unknown towers, mapped during the run.
+    assert_eq!(net["bts"], 20, "{net}");
+    assert_eq!(net["bts_by_source"]["surveyed"], 18, "{net}");
+    assert_eq!(net["bts_by_source"]["mapped"], 2, "{net}");
     let rows = net["accuracy"].as_array().expect("accuracy rows");
     assert_eq!(rows.len(), 4, "{net}");
     for row in rows {
@@ -86,8 +89,8 @@ fn networked_demo_matches_the_offline_pipeline() {
         );
         let solutions = row["solutions"].as_u64().expect("count");
         assert!(
-            solutions >= 1100,
-            "{vehicle} {method}: {solutions} solutions of 1200"
+            solutions >= 1650,
+            "{vehicle} {method}: {solutions} solutions of 1800"
         );
         let reference = offline["navigators"]
             .as_array()

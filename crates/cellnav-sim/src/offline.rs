@@ -60,6 +60,7 @@ struct BtsScore {
     mapper: Option<BtsPositionMapper>,
     track: Vec<MappingPoint>,
     final_estimate: Option<BtsPositionEstimate>,
+    unmapped_reason: Option<String>,
 }
 
 /// Interval of the mapping track (s).
@@ -173,6 +174,7 @@ pub fn run(
                 clock_epochs: 0,
                 track: Vec::new(),
                 final_estimate: None,
+                unmapped_reason: None,
             },
         );
     }
@@ -237,6 +239,9 @@ pub fn run(
             .into_iter()
             .map(|(tx, mut b)| {
                 b.final_estimate = map.entry(&tx).and_then(|e| e.mapped.clone());
+                if b.final_estimate.is_none() {
+                    b.unmapped_reason = map.position_mapper(&tx).map(|m| m.reason().to_string());
+                }
                 bts_report(b)
             })
             .collect(),
@@ -374,6 +379,7 @@ fn bts_report(b: BtsScore) -> BtsReport {
             .and_then(|e| mapped_nees_2d(e, &truth))
             .map(|n| n <= CHI2_2DOF_95),
         mapping_track: b.track,
+        unmapped_reason: b.unmapped_reason,
         tx: b.info.tx.to_string(),
         system: b.info.system.to_string(),
         position_m: b.info.position_m,

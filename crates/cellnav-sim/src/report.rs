@@ -110,6 +110,9 @@ pub struct BtsReport {
     /// The map's position estimate of an unsurveyed BTS against time.
     #[serde(default)]
     pub mapping_track: Vec<MappingPoint>,
+    /// Why an unsurveyed BTS has no mapped position at the end (the last batch's refusal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub unmapped_reason: Option<String>,
 }
 
 /// The mapped position of an unsurveyed BTS at one time.

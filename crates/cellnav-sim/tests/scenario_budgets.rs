@@ -67,7 +67,10 @@ fn check(report: &RunReport, vehicle: &str, name: &str, budget_m: f64, self_cons
 const MAX_CLOCK_RMSE_M: f64 = 4.0;
 
 fn check_clocks(report: &RunReport) {
-    for b in &report.bts {
+    // The budget is that of a clock estimated at a surveyed position; a mapped tower's clock
+    // is estimated jointly with its position and errs with it (the unknown towers'
+    // consistency is `tests/unknown_towers.rs`'s).
+    for b in report.bts.iter().filter(|b| b.prior == "surveyed") {
         if let Some(rmse) = b.clock_bias_rmse_m {
             assert!(
                 rmse <= MAX_CLOCK_RMSE_M,
@@ -141,7 +144,8 @@ fn lte_uav_6_4_3() {
     check_clocks(&r);
 }
 
-/// The demo fleet: 18 sectors around both navigators, two mappers, multipath with a 2 m
+/// The demo fleet: 18 surveyed sectors around both navigators and two unknown towers mapped
+/// during the run, two mappers, multipath with a 2 m
 /// floor and sector biases (handled by the sector clock inflation of
 /// `offline::estimator_clock_model`): budget 4 m for WNLS, 10 m (car) and 4 m (UAV) for the
 /// EKF.
