@@ -275,7 +275,11 @@ impl BtsPositionMapper {
         }
         match &mut self.ekf {
             Some(ekf) => {
-                if time < ekf.time {
+                // Mappers' epochs of about the same instant arrive in any order: one up to
+                // MAX_OUT_OF_SEQUENCE_S older than the estimate is absorbed at the estimate's
+                // epoch (see `ekf_update`), an older one refused.
+                let gap_s = (ekf.time.0 - time.0) as f64 * 1e-9;
+                if gap_s > crate::fleet::MAX_OUT_OF_SEQUENCE_S {
                     return Err(EstimationError::OutOfOrder {
                         at_ns: time.0,
                         current_ns: ekf.time.0,
@@ -288,19 +292,26 @@ impl BtsPositionMapper {
                 }
             }
             None => {
-                self.buffer.push(batch::Sample {
-                    time,
-                    obs,
-                    inflation,
-                });
+                // Kept in time order (epochs of several mappers interleave), so the window,
+                // the clock bins and the seed's epoch follow the newest observation.
+                let at = self.buffer.partition_point(|s| s.time <= time);
+                self.buffer.insert(
+                    at,
+                    batch::Sample {
+                        time,
+                        obs,
+                        inflation,
+                    },
+                );
                 self.observations += 1;
                 if self.buffer.len() > self.config.max_buffer {
                     self.buffer.remove(0);
                 }
+                let newest = self.buffer.last().map_or(time, |s| s.time);
                 let window_ns = (self.config.max_window_s * 1e9) as i64;
                 let oldest_kept = self
                     .buffer
-                    .partition_point(|s| time.0 - s.time.0 > window_ns);
+                    .partition_point(|s| newest.0 - s.time.0 > window_ns);
                 self.buffer.drain(..oldest_kept);
                 let n = self.buffer.len();
                 if n >= self.config.min_observations && n >= self.next_try {
@@ -312,6 +323,22 @@ impl BtsPositionMapper {
             }
         }
         Ok(())
+    }
+
+    /// Whether a state read back from storage is usable: the recursive estimate's state and
+    /// covariance have the dimensions of the mode, and every number is finite.
+    pub fn is_consistent(&self) -> bool {
+        let n = self.config.dims() + 2;
+        let ekf_ok = self.ekf.as_ref().is_none_or(|e| {
+            e.x.len() == n
+                && e.P.nrows() == n
+                && e.P.ncols() == n
+                && e.x.iter().chain(e.P.iter()).all(|v| v.is_finite())
+        });
+        let buffer_ok = self.buffer.iter().all(|s| {
+            s.inflation >= 1.0 && observable_y(&s.obs).is_ok() && s.obs.noise_variance_m2 > 0.0
+        });
+        ekf_ok && buffer_ok && BtsPositionMapper::new(self.config).is_ok()
     }
 
     /// Whether the position mapping passed its batch and runs recursively.
@@ -403,6 +430,11 @@ fn ekf_update(
 ) -> Result<bool, EstimationError> {
     let d = config.dims();
     let t_s = (time.0 - ekf.time.0) as f64 * 1e-9;
+    // An observation older than the estimate (by at most MAX_OUT_OF_SEQUENCE_S): its clock is
+    // `b(t) = b(T) - gap b_dot(T)` plus the clock noise of the gap, so it updates the state
+    // at T with `h = [.., -1, gap]` and that noise added to its variance (an approximate
+    // out-of-sequence update, cf. Bar-Shalom, Li, Kirubarajan 2002, Section 10.4).
+    let gap_s = (-t_s).max(0.0);
     if t_s > 0.0 {
         let f = ClockModel::f(t_s);
         let q = config.clock.q_range(t_s);
@@ -432,16 +464,23 @@ fn ekf_update(
         h[k] = -los[k] / range;
     }
     h[d] = -1.0;
+    h[d + 1] = gap_s;
     let ph = &ekf.P * &h;
     let hph = h.dot(&ph);
-    let nu = y - (range - ekf.x[d]);
+    let nu = y - (range - ekf.x[d] + ekf.x[d + 1] * gap_s);
+    let gap_var = if gap_s > 0.0 {
+        config.clock.q_range(gap_s)[(0, 0)]
+    } else {
+        0.0
+    };
+    let obs_var = obs.noise_variance_m2 + gap_var;
     // Gate on the marginal variance (an outlier is judged by the error one observation can
     // have), update with the inflated one (the information it adds to its correlated
     // neighbours).
-    if nu * nu / (hph + obs.noise_variance_m2) > config.outlier_gate {
+    if nu * nu / (hph + obs_var) > config.outlier_gate {
         return Ok(false);
     }
-    let k = &ph / (hph + obs.noise_variance_m2 * inflation);
+    let k = &ph / (hph + obs.noise_variance_m2 * inflation + gap_var);
     ekf.x += &k * nu;
     ekf.P -= &k * ph.transpose();
     symmetrize(&mut ekf.P);

@@ -138,7 +138,7 @@ impl BtsEntry {
     /// mapping's (joint with the position) for a mapped one.
     pub fn clock_estimate(&self) -> Option<ClockEstimate> {
         if let Some(m) = self.mapped.as_ref().filter(|_| !self.surveyed) {
-            let d = m.covariance.nrows() - 2;
+            let d = m.covariance.nrows().checked_sub(2)?;
             return Some(ClockEstimate {
                 time: m.time,
                 clock_bias_m: m.clock_bias_m,
@@ -174,7 +174,9 @@ impl BtsEntry {
     /// `b + dt b_dot`).
     pub fn position_uncertainty_at(&self, time: GpsTime) -> (Matrix3<f64>, Vector3<f64>) {
         match self.mapped.as_ref().filter(|_| !self.surveyed) {
-            Some(m) => {
+            Some(m)
+                if m.covariance.nrows() >= 2 && m.covariance.ncols() == m.covariance.nrows() =>
+            {
                 let d = m.covariance.nrows() - 2;
                 let dt_s = (time.0 - m.time.0) as f64 * 1e-9;
                 let mut p = Matrix3::zeros();
@@ -187,7 +189,7 @@ impl BtsEntry {
                 }
                 (p, c)
             }
-            None => (self.survey_covariance, Vector3::zeros()),
+            _ => (self.survey_covariance, Vector3::zeros()),
         }
     }
 }

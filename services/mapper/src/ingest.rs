@@ -169,6 +169,13 @@ impl Ingest {
             serde_json::from_str::<BtsPositionMapper>(j)
                 .map_err(|e| tracing::warn!(bts = %key, error = %e, "stored position mapping does not decode"))
                 .ok()
+                .filter(|m| {
+                    let ok = m.is_consistent();
+                    if !ok {
+                        tracing::warn!(bts = %key, "stored position mapping is inconsistent (dimensions or values)");
+                    }
+                    ok
+                })
         });
         match mapper {
             Some(m) => self.map.restore_mapping(

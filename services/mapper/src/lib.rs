@@ -108,7 +108,7 @@ impl Shared {
             let mut states = self.states.write().unwrap_or_else(|e| e.into_inner());
             let mut dirty = self.lock_dirty();
             for u in updates {
-                let key = u.history.bts.clone();
+                let key = u.record.state.tx.key();
                 states.insert(key.clone(), u.record.clone());
                 rows.push(u);
                 dirty.insert(key);

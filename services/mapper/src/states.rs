@@ -132,7 +132,7 @@ pub fn state_of(
             let m = entry.mapped.as_ref()?;
             let est = entry.clock_estimate()?;
             let (c, _) = entry.position_uncertainty_at(m.time);
-            let d = m.covariance.nrows() - 2;
+            let d = m.covariance.nrows().checked_sub(2)?;
             let mut cross = Matrix3x2::zeros();
             for i in 0..d.min(3) {
                 cross[(i, 0)] = m.covariance[(i, d)];

@@ -66,8 +66,8 @@ pub struct PositionRow {
 pub struct QueuedRows {
     /// The state.
     pub record: BtsRecord,
-    /// Its clock-history row.
-    pub history: HistoryRow,
+    /// Its clock-history row (none for a prior-only state: it has no clock estimate).
+    pub history: Option<HistoryRow>,
     /// The position mapping's whole state, JSON.
     pub mapping_json: Option<String>,
     /// A position-history row.
@@ -98,7 +98,7 @@ impl Outbox {
     pub fn push(&self, record: BtsRecord, history: HistoryRow) {
         self.push_all([QueuedRows {
             record,
-            history,
+            history: Some(history),
             mapping_json: None,
             position: None,
         }]);
@@ -109,7 +109,7 @@ impl Outbox {
     pub fn push_all(&self, rows: impl IntoIterator<Item = QueuedRows>) {
         let mut p = self.lock();
         for r in rows {
-            let key = r.history.bts.clone();
+            let key = r.record.state.tx.key();
             if let Some(json) = r.mapping_json {
                 p.mapping
                     .insert(key.clone(), (r.record.state.time_ns, json));
@@ -117,8 +117,10 @@ impl Outbox {
             if let Some(pos) = r.position {
                 p.positions.insert((key.clone(), pos.time_ns), pos);
             }
-            p.bts.insert(key.clone(), r.record);
-            p.history.insert((key, r.history.time_ns), r.history);
+            if let Some(h) = r.history {
+                p.history.insert((key.clone(), h.time_ns), h);
+            }
+            p.bts.insert(key, r.record);
         }
         while p.history.len() > MAX_QUEUED_HISTORY {
             p.history.pop_first();

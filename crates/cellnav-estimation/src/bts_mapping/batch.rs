@@ -227,8 +227,20 @@ fn gauss_newton(
         let (x_new, ne_new) = loop {
             let cand = &x + &dx * step;
             let cand_ne = normal(config, data, layout, &cand, true)?;
-            if cand_ne.data_cost + cand_ne.prior_cost <= before * (1.0 + 1e-12) || step < 1e-3 {
+            if cand_ne.data_cost + cand_ne.prior_cost <= before * (1.0 + 1e-12) {
                 break (cand, cand_ne);
+            }
+            if step < 1e-3 {
+                // No descent along the Gauss-Newton direction: converged if the full step is
+                // negligible (rounding at the minimum), else not a minimum at all.
+                if dx.norm() < 1e-3 {
+                    break (x.clone(), ne);
+                }
+                return Err(EstimationError::NotConverged {
+                    what: "BTS mapping batch (no descent)",
+                    iterations: iteration + 1,
+                    last_step_m: dx.norm(),
+                });
             }
             step *= 0.5;
         };
@@ -409,12 +421,12 @@ pub(super) fn batch_fit(
         .filter(|s| residual2(config, &first, s) <= config.outlier_gate)
         .copied()
         .collect();
-    let rejected = data.len() - kept.len();
-    let (fit, used) = if rejected == 0 || kept.len() < config.min_observations {
-        (first, data)
+    let outliers = data.len() - kept.len();
+    let (fit, used, rejected) = if outliers == 0 || kept.len() < config.min_observations {
+        (first, data, 0)
     } else {
         match best_of(config, &kept, &[fitted]) {
-            Ok(f) => (f, &kept[..]),
+            Ok(f) => (f, &kept[..], outliers),
             Err(e) => return Err((e, Some(fitted))),
         }
     };

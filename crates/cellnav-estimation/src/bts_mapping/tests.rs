@@ -221,3 +221,52 @@ fn the_mapping_state_round_trips_through_json() {
         );
     }
 }
+
+/// Two mappers whose epochs arrive out of order (the second one's 2 s late, as over a
+/// network): every observation is absorbed, before and after the batch, and the result
+/// matches the in-order run; one 10 s late is refused once the mapping is recursive.
+#[test]
+fn late_observations_of_another_mapper_are_absorbed() {
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let far = |k: i64| {
+        let a = -(k as f64) * 0.015;
+        Vector3::new(300.0 + 900.0 * a.cos(), 900.0 * a.sin(), 1.5)
+    };
+    let data: Vec<(i64, &str, MapperObservation)> = (0..600)
+        .flat_map(|k| {
+            let a = observe(circling(k), k as f64, 1.0, &mut rng);
+            let b = observe(far(k), k as f64, 1.0, &mut rng);
+            [(k, "a", a), (k, "b", b)]
+        })
+        .collect();
+    let run = |order: &[(i64, &str, MapperObservation)]| {
+        let mut m = BtsPositionMapper::new(config()).expect("valid");
+        for (k, who, o) in order {
+            m.add_from(who, GpsTime(k * 1_000_000_000), *o)
+                .expect("absorbed");
+        }
+        m
+    };
+    let in_order = run(&data);
+    // Mapper b's epoch k arrives after mapper a's epoch k + 2.
+    let mut late = data.clone();
+    late.sort_by_key(|(k, who, _)| if *who == "b" { 2 * (k + 2) + 1 } else { 2 * k });
+    let mut shuffled = run(&late);
+    let (x, y) = (
+        in_order.estimate().expect("observable"),
+        shuffled.estimate().expect("observable"),
+    );
+    assert_eq!(x.observations + x.rejected, 1200);
+    assert_eq!(y.observations + y.rejected, 1200);
+    assert!(
+        (x.position_m - y.position_m).norm() < 0.5,
+        "{} vs {}",
+        x.position_m,
+        y.position_m
+    );
+    let o = observe(far(590), 590.0, 1.0, &mut rng);
+    assert!(matches!(
+        shuffled.add_from("b", GpsTime(589 * 1_000_000_000), o),
+        Err(EstimationError::OutOfOrder { .. })
+    ));
+}

@@ -7,7 +7,7 @@ use cellnav_estimation::bts_mapping::PositionPrior;
 use cellnav_estimation::fleet::ObserveOutcome;
 use cellnav_estimation::mapper::MapperObservation;
 use cellnav_geo::GpsTime;
-use cellnav_proto::messages::PseudorangeEpoch;
+use cellnav_proto::messages::{PositionSource, PseudorangeEpoch};
 use cellnav_service_common::metrics::Metrics;
 
 use super::{Ingest, MAX_BTS, Update, outcome_label, reject};
@@ -130,13 +130,14 @@ impl Ingest {
             self.position_cov.get(key).copied(),
             now_ns,
         )?;
-        let history = HistoryRow {
+        // A prior-only state has no clock estimate: no clock-history row.
+        let history = (state.position_source != PositionSource::PriorOnly).then(|| HistoryRow {
             bts: key.to_string(),
             time_ns: state.time_ns,
             clock_bias_m: state.clock_bias_m,
             clock_drift_mps: state.clock_drift_mps,
             var_m2: state.clock_cov[0][0],
-        };
+        });
         let (mut mapping_json, mut position) = (None, None);
         if !entry.surveyed {
             // A BTS being mapped: its mapping state is stored at every change of source and

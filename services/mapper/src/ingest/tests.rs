@@ -112,7 +112,7 @@ fn a_mapper_epoch_with_its_fix_updates_the_clock_whichever_arrives_first() {
     let u = ing.on_pseudoranges(&m, &k, &p);
     assert_eq!(u.len(), 1);
     assert!((u[0].record.state.clock_bias_m - CLOCK_M).abs() < 1e-6);
-    assert_eq!(u[0].history.time_ns, SECOND);
+    assert_eq!(u[0].history.as_ref().map(|h| h.time_ns), Some(SECOND));
     // Epoch first: it waits for the fix.
     let (k, p) = pr(&epoch("m1", 2, 2 * SECOND, MAPPER, tx.clone()));
     assert!(ing.on_pseudoranges(&m, &k, &p).is_empty());
