@@ -45,7 +45,9 @@ pub struct Config {
     /// A BTS whose position is being mapped has its mapping state (the buffered window)
     /// queued for the database at most every this many ms of GPS time while it is still
     /// unobservable, and at every update once its estimate is recursive (the state is then
-    /// small). Default 2000: a killed mapper loses at most 2 s of one BTS's acquisition window.
+    /// small). Default 2000: a killed mapper loses at most 2 s of the acquisition window of a BTS
+    /// that has a state (surveyed, database prior, mapped). Known gap: a BTS with no prior is
+    /// not stored before its first mapped position, so its window is lost on a restart.
     pub mapping_checkpoint_interval_ms: u64,
     /// One position-history row per mapped BTS at most every this many ms of GPS time, and at
     /// every change of its source (prior only to mapped). Default 10000.

@@ -144,9 +144,9 @@ impl Ingest {
 
     /// Restores a stored state, with its position mapping's stored state (JSON) for a BTS
     /// that is not surveyed; `false` (and nothing restored) if it is not this fleet's or not
-    /// a valid state. A mapped BTS whose mapping state is missing or does not decode goes on
-    /// from its stored position and covariance as a prior (with a warning): the estimate is
-    /// kept, the window's detail is not.
+    /// a valid state. A mapped BTS whose mapping state is missing, does not decode or is
+    /// inconsistent restarts its mapping from its stored position and covariance as a prior
+    /// (with a warning): it is prior-only until a batch passes again.
     pub fn restore(&mut self, state: &BtsState, mapping_json: Option<&str>) -> bool {
         if state.fleet != self.fleet
             || state.schema_version != SCHEMA_VERSION
