@@ -8,7 +8,6 @@
 
 mod common;
 
-use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -17,7 +16,9 @@ use cellnav_service_common::http_client;
 use std::collections::BTreeMap;
 
 use cellnav_sim::{Role, Scenario, Simulator};
-use common::{Procs, binary, free_port, root, wait_http};
+use common::{
+    FleetBinaries, Procs, fleet_binaries, free_port, fresh_fleet, root, wait_http, write_almanac,
+};
 
 const SCENARIO: &str = "scenarios/cdma_ground_5_4_2_fleet.toml";
 
@@ -54,47 +55,22 @@ static SERIAL: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 async fn run_fleet(database_url: Option<String>, kill_mapper: bool) {
     let _one_at_a_time = SERIAL.lock().await;
-    let bins: Vec<Option<PathBuf>> = [
-        "cellnav",
-        "cellnav-mapper",
-        "cellnav-navigator",
-        "cellnav-agent",
-    ]
-    .iter()
-    .map(|b| binary(b))
-    .collect();
-    let [
-        Some(cli),
-        Some(mapper_bin),
-        Some(navigator_bin),
-        Some(agent_bin),
-    ] = <[Option<PathBuf>; 4]>::try_from(bins).expect("four")
+    let Some(FleetBinaries {
+        cli,
+        mapper: mapper_bin,
+        navigator: navigator_bin,
+        agent: agent_bin,
+    }) = fleet_binaries()
     else {
         eprintln!("skipping: the service binaries are not built (run `cargo test --workspace`)");
         return;
     };
-    // A fleet name of its own, so concurrent tests and reruns on a shared database never mix.
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let fleet_name = format!("e2e-{}-{nanos}", std::process::id());
-    let tmp = std::env::temp_dir().join(format!("cellnav-{fleet_name}"));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let (fleet_name, tmp) = fresh_fleet("e2e");
     let scenario_path = root().join(SCENARIO);
     let text = std::fs::read_to_string(&scenario_path).expect("scenario");
     let scenario = Scenario::from_toml_str(&text, SCENARIO).expect("valid");
     let almanac = tmp.join("almanac.json");
-    let status = Command::new(&cli)
-        .args([
-            "almanac",
-            scenario_path.to_str().expect("utf-8"),
-            "--out",
-            almanac.to_str().expect("utf-8"),
-        ])
-        .status()
-        .expect("cellnav almanac");
-    assert!(status.success());
+    write_almanac(&cli, &scenario_path, &almanac);
 
     let (zenoh, mapper_http, navigator_http) = (free_port(), free_port(), free_port());
     let origin = [

@@ -19,14 +19,16 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
 use cellnav_geo::{Geodetic, geodetic_to_ecef};
 use cellnav_service_common::http_client;
 use cellnav_sim::{Role, Scenario, Simulator, offline};
-use common::{Procs, binary, free_port, root, tx_keys, wait_http};
+use common::{
+    FleetBinaries, Procs, fleet_binaries, free_port, fresh_fleet, root, tx_keys, wait_http,
+    write_almanac,
+};
 
 const SCENARIO: &str = "scenarios/unknown_towers_fleet.toml";
 const SPEED: f64 = 20.0;
@@ -83,46 +85,22 @@ fn mapped(states: &BTreeMap<String, serde_json::Value>) -> BTreeMap<String, u64>
 
 async fn run(database_url: Option<String>, kill_mapper: bool) {
     let _one_at_a_time = SERIAL.lock().await;
-    let bins: Vec<Option<PathBuf>> = [
-        "cellnav",
-        "cellnav-mapper",
-        "cellnav-navigator",
-        "cellnav-agent",
-    ]
-    .iter()
-    .map(|b| binary(b))
-    .collect();
-    let [
-        Some(cli),
-        Some(mapper_bin),
-        Some(navigator_bin),
-        Some(agent_bin),
-    ] = <[Option<PathBuf>; 4]>::try_from(bins).expect("four")
+    let Some(FleetBinaries {
+        cli,
+        mapper: mapper_bin,
+        navigator: navigator_bin,
+        agent: agent_bin,
+    }) = fleet_binaries()
     else {
         eprintln!("skipping: the service binaries are not built (run `cargo test --workspace`)");
         return;
     };
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let fleet_name = format!("e2e-ut-{}-{nanos}", std::process::id());
-    let tmp = std::env::temp_dir().join(format!("cellnav-{fleet_name}"));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let (fleet_name, tmp) = fresh_fleet("e2e-ut");
     let scenario_path = root().join(SCENARIO);
     let text = std::fs::read_to_string(&scenario_path).expect("scenario");
     let scenario = Scenario::from_toml_str(&text, SCENARIO).expect("valid");
     let almanac = tmp.join("almanac.json");
-    let status = Command::new(&cli)
-        .args([
-            "almanac",
-            scenario_path.to_str().expect("utf-8"),
-            "--out",
-            almanac.to_str().expect("utf-8"),
-        ])
-        .status()
-        .expect("cellnav almanac");
-    assert!(status.success());
+    write_almanac(&cli, &scenario_path, &almanac);
     // The almanac holds the five database priors and nothing of the three unknown sites.
     let entries: Vec<serde_json::Value> =
         serde_json::from_str(&std::fs::read_to_string(&almanac).expect("almanac")).expect("json");

@@ -101,36 +101,71 @@ pub struct SignalFleet {
     pub agents_wall_s: f64,
 }
 
+/// The four service binaries of a fleet test, when all are built.
+pub struct FleetBinaries {
+    /// `cellnav`.
+    pub cli: PathBuf,
+    /// `cellnav-mapper`.
+    pub mapper: PathBuf,
+    /// `cellnav-navigator`.
+    pub navigator: PathBuf,
+    /// `cellnav-agent`.
+    pub agent: PathBuf,
+}
+
+/// [`FleetBinaries`], or `None` when one is not built.
+pub fn fleet_binaries() -> Option<FleetBinaries> {
+    Some(FleetBinaries {
+        cli: binary("cellnav")?,
+        mapper: binary("cellnav-mapper")?,
+        navigator: binary("cellnav-navigator")?,
+        agent: binary("cellnav-agent")?,
+    })
+}
+
+/// A fleet name of its own (`{prefix}-{pid}-{nanos}`, so concurrent tests and reruns on a
+/// shared database never mix) and a fresh temporary directory for its logs and files.
+pub fn fresh_fleet(prefix: &str) -> (String, PathBuf) {
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.subsec_nanos());
+    let fleet_name = format!("{prefix}-{}-{nanos}", std::process::id());
+    let tmp = std::env::temp_dir().join(format!("cellnav-{fleet_name}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).expect("temp dir");
+    (fleet_name, tmp)
+}
+
+/// Writes the mapper almanac of the scenario at `scenario_path` to `out` with `cellnav almanac`.
+pub fn write_almanac(cli: &Path, scenario_path: &Path, out: &Path) {
+    let status = Command::new(cli)
+        .args([
+            "almanac",
+            scenario_path.to_str().expect("utf-8"),
+            "--out",
+            out.to_str().expect("utf-8"),
+        ])
+        .status()
+        .expect("cellnav almanac");
+    assert!(
+        status.success(),
+        "cellnav almanac {}",
+        scenario_path.display()
+    );
+}
+
 /// Starts the navigator (Zenoh router), the mapper (SQLite, almanac from `cellnav almanac`)
 /// and one `cellnav-agent --signal-level --speed=1` per vehicle of the scenario at `rel`
 /// (relative to the workspace root), as processes on loopback, and waits until every agent has
 /// ended successfully (within `deadline_s`). `None` when the binaries are not built.
 pub async fn run_signal_fleet(rel: &str, deadline_s: u64) -> Option<SignalFleet> {
-    let bins: Vec<Option<PathBuf>> = [
-        "cellnav",
-        "cellnav-mapper",
-        "cellnav-navigator",
-        "cellnav-agent",
-    ]
-    .iter()
-    .map(|b| binary(b))
-    .collect();
-    let [
-        Some(cli),
-        Some(mapper_bin),
-        Some(navigator_bin),
-        Some(agent_bin),
-    ] = <[Option<PathBuf>; 4]>::try_from(bins).expect("four")
-    else {
-        return None;
-    };
-    let nanos = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos());
-    let fleet_name = format!("sig-{}-{nanos}", std::process::id());
-    let tmp = std::env::temp_dir().join(format!("cellnav-{fleet_name}"));
-    let _ = std::fs::remove_dir_all(&tmp);
-    std::fs::create_dir_all(&tmp).expect("temp dir");
+    let FleetBinaries {
+        cli,
+        mapper: mapper_bin,
+        navigator: navigator_bin,
+        agent: agent_bin,
+    } = fleet_binaries()?;
+    let (fleet_name, tmp) = fresh_fleet("sig");
     let scenario_path = root().join(rel);
     let text = std::fs::read_to_string(&scenario_path).expect("scenario");
     let scenario = cellnav_sim::Scenario::from_toml_str(&text, rel).expect("valid");
