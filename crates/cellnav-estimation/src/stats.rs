@@ -51,6 +51,10 @@ pub fn normal_quantile(p: f64) -> f64 {
     }
 }
 
+/// The 95 % point of chi-square with 2 dof: a horizontal NEES at or below it puts the truth
+/// inside the 95 % error ellipse, whose semi-axes are `sqrt(CHI2_2DOF_95 * lambda_i)`.
+pub const CHI2_2DOF_95: f64 = 5.991;
+
 /// Chi-square quantile with `dof` degrees of freedom (Wilson-Hilferty; within 0.5 % of the
 /// exact value for dof >= 3 at the 2.5 % and 97.5 % levels, better as dof grows).
 pub fn chi2_quantile(p: f64, dof: f64) -> f64 {

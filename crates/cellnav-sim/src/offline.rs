@@ -66,9 +66,7 @@ struct BtsScore {
 /// Interval of the mapping track (s).
 pub const MAPPING_TRACK_INTERVAL_S: f64 = 10.0;
 
-/// The 95 % point of chi-square with 2 dof: a horizontal NEES below it is inside the 95 %
-/// ellipse.
-pub const CHI2_2DOF_95: f64 = 5.991;
+pub use cellnav_estimation::stats::CHI2_2DOF_95;
 
 /// The fleet settings a scenario asks for.
 pub fn fleet_config(e: &EstimatorConfig) -> FleetConfig {

@@ -82,8 +82,7 @@ pub fn ecef_cov_to_enu(frame: &EnuFrame, c_ecef: &[[f64; 3]; 3]) -> Matrix3<f64>
     r * c * r.transpose()
 }
 
-/// The 95 % point of chi-square with 2 dof (the horizontal ellipse's scale).
-pub const CHI2_2DOF_95: f64 = 5.991;
+pub use cellnav_estimation::stats::CHI2_2DOF_95;
 
 /// The 95 % horizontal ellipse of an ENU covariance, `None` when its horizontal block is
 /// zero.

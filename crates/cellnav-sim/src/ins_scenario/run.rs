@@ -23,8 +23,7 @@ use crate::error::SimError;
 
 /// Speed of light (m/s), IS-GPS-200.
 const SPEED_OF_LIGHT_M_S: f64 = 299_792_458.0;
-/// 95 % point of the chi-square distribution with 2 degrees of freedom (horizontal ellipse).
-const CHI2_2DOF_95: f64 = 5.991;
+use cellnav_estimation::stats::CHI2_2DOF_95;
 
 /// Errors of one solution over the outage `[gnss_cutoff_s, duration_s]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
